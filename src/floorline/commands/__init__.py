@@ -1,0 +1,1 @@
+"""Command-line subcommands, one module per pipeline area (imported lazily by ``floorline.cli``)."""

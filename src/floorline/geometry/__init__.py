@@ -1,0 +1,1 @@
+"""Frames, transforms and the camera model (DESIGN §3, §5.3)."""
