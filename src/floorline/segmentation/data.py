@@ -1,0 +1,240 @@
+"""Training data for the segmentation networks: splits, augmentation and a torch ``Dataset``.
+
+Training uses the dataset's *weak* labels only (``labels/``, 1 drivable, 0 not, 255 ignore); the
+simulator's ground truth (``gt/``) is for evaluation and never reaches this module's tensors.
+
+Validation is split by *world*: whole worlds of the train split are held out, chosen deterministically
+from the seed, so model selection never sees a world the network trained on. Frames the dataset marks
+``val`` are used as the validation set instead when there are any; ``test`` frames are never touched.
+
+Augmentation works on float32 H×W×3 RGB in [0, 1] and is drawn from a numpy generator seeded by
+``(seed, epoch, index)``: a sample's augmentation depends on nothing else (not the worker, not the
+order), which is what makes a run repeatable with the same seed.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset as TorchDataset
+
+from floorline.errors import InputError
+
+IGNORE = 255
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Photometric and geometric augmentation; each factor is drawn uniformly in ``1 ± value``.
+
+    The photometric steps change only the image; the flip mirrors image and label together.
+    """
+
+    brightness: float = 0.3  # multiplicative gain 1 ± b
+    contrast: float = 0.3  # contrast about the image mean, 1 ± c
+    saturation: float = 0.3  # blend towards / away from grey, 1 ± s
+    hue_deg: float = 10.0  # rotation of the colours about the grey axis, ± degrees
+    noise_std: float = 0.03  # additive Gaussian noise, σ drawn in [0, noise_std] (image units 0..1)
+    blur_prob: float = 0.3  # probability of a Gaussian blur
+    blur_sigma_px: float = 1.2  # its σ drawn in [0.3, blur_sigma_px], pixels at the training size
+    flip_prob: float = 0.5  # horizontal flip
+
+    def validate(self) -> None:
+        for name in ("brightness", "contrast", "saturation"):
+            v = getattr(self, name)
+            if not 0.0 <= v < 1.0:
+                raise InputError(f"must be in [0, 1), got {v}", field=f"augment.{name}")
+        for name in ("blur_prob", "flip_prob"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise InputError(f"must be a probability in [0, 1], got {v}", field=f"augment.{name}")
+        if self.noise_std < 0 or self.hue_deg < 0 or self.blur_sigma_px < 0:
+            raise InputError("noise_std, hue_deg and blur_sigma_px must be ≥ 0", field="augment")
+
+
+NO_AUGMENT = AugmentConfig(
+    brightness=0.0,
+    contrast=0.0,
+    saturation=0.0,
+    hue_deg=0.0,
+    noise_std=0.0,
+    blur_prob=0.0,
+    flip_prob=0.0,
+)
+
+
+def _hue_rotation(angle_rad: float) -> np.ndarray:
+    """3×3 rotation of RGB vectors about the grey axis (1, 1, 1)/√3 (Rodrigues' formula)."""
+    k = np.full(3, 1.0 / math.sqrt(3.0))
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle_rad) * kx + (1.0 - math.cos(angle_rad)) * (kx @ kx)
+
+
+def augment(
+    image: np.ndarray, label: np.ndarray, rng: np.random.Generator, config: AugmentConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Augment one sample.
+
+    Args:
+        image: H×W×3 float32 RGB in [0, 1].
+        label: H×W uint8 (0/1/255).
+        rng: the sample's generator; every draw comes from it.
+        config: the ranges.
+
+    Returns:
+        (image, label): float32 H×W×3 in [0, 1] and the label, flipped with the image if it was.
+    """
+    img = image.astype(np.float32, copy=True)
+    # every draw happens whether or not its step is active, so changing one range keeps the others
+    gain, contrast, sat, hue_u, noise_u, blur_u, sigma_u, flip_u = rng.uniform(-1.0, 1.0, size=8)
+    if config.brightness:
+        img *= 1.0 + config.brightness * gain
+    if config.contrast:
+        mean = float(img.mean())
+        img = (img - mean) * (1.0 + config.contrast * contrast) + mean
+    if config.saturation:
+        grey = img.mean(axis=2, keepdims=True)
+        img = grey + (img - grey) * (1.0 + config.saturation * sat)
+    if config.hue_deg:
+        rot = _hue_rotation(math.radians(config.hue_deg * hue_u)).astype(np.float32)
+        img = img @ rot.T
+    if config.blur_prob and (blur_u + 1.0) / 2.0 < config.blur_prob:
+        sigma = 0.3 + (sigma_u + 1.0) / 2.0 * max(config.blur_sigma_px - 0.3, 0.0)
+        img = cv2.GaussianBlur(img, (0, 0), sigmaX=sigma)
+    if config.noise_std:
+        sigma = config.noise_std * (noise_u + 1.0) / 2.0
+        img = img + rng.normal(0.0, sigma, size=img.shape).astype(np.float32)
+    if config.flip_prob and (flip_u + 1.0) / 2.0 < config.flip_prob:
+        img = img[:, ::-1]
+        label = label[:, ::-1]
+    return np.ascontiguousarray(np.clip(img, 0.0, 1.0, dtype=np.float32)), np.ascontiguousarray(label)
+
+
+@dataclass(frozen=True)
+class Split:
+    """Frame ids for training and validation, and the worlds behind them."""
+
+    train_ids: tuple[int, ...]
+    val_ids: tuple[int, ...]
+    train_worlds: tuple[str, ...]
+    val_worlds: tuple[str, ...]
+    source: str  # "val-split" (the dataset's own val frames), "held-out-worlds" or "none"
+
+
+def split_by_world(frames: Sequence, val_fraction: float = 0.2, seed: int = 0) -> Split:
+    """Training and validation frames of a dataset, validation by held-out world.
+
+    Args:
+        frames: the dataset's ``FrameRecord`` list (``id``, ``world``, ``split``).
+        val_fraction: fraction of the train split's worlds held out (at least one when there are two or
+            more worlds; none when there is only one, and then there is no validation).
+        seed: picks the held-out worlds (the same seed, the same worlds).
+    """
+    if not 0.0 <= val_fraction < 1.0:
+        raise InputError(f"must be in [0, 1), got {val_fraction}", field="val_fraction")
+    train = [f for f in frames if f.split == "train"]
+    val = [f for f in frames if f.split == "val"]
+    if not train:
+        raise InputError("dataset has no frames in the train split", field="split")
+    if val:
+        return Split(
+            tuple(f.id for f in train),
+            tuple(f.id for f in val),
+            tuple(sorted({f.world for f in train})),
+            tuple(sorted({f.world for f in val})),
+            "val-split",
+        )
+    worlds = sorted({f.world for f in train})
+    n_val = 0
+    if val_fraction > 0 and len(worlds) >= 2:
+        n_val = min(max(1, round(val_fraction * len(worlds))), len(worlds) - 1)
+    shuffled = list(worlds)
+    random.Random(seed).shuffle(shuffled)
+    held = set(shuffled[:n_val])
+    return Split(
+        tuple(f.id for f in train if f.world not in held),
+        tuple(f.id for f in train if f.world in held),
+        tuple(w for w in worlds if w not in held),
+        tuple(w for w in worlds if w in held),
+        "held-out-worlds" if held else "none",
+    )
+
+
+def resize_pair(image: np.ndarray, label: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Resize an H×W×3 uint8 image (area / linear) and its label (nearest, so 255 stays 255) to (W, H)."""
+    w, h = size
+    if image.shape[:2] != (h, w):
+        shrink = w < image.shape[1] and h < image.shape[0]
+        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    if label.shape[:2] != (h, w):
+        label = cv2.resize(label, (w, h), interpolation=cv2.INTER_NEAREST)
+    return image, label
+
+
+class SegmentationFrames(TorchDataset):
+    """Frames of a dataset as ``(image (3,H,W) float32 in [0,1], label (H,W) int64)`` at ``input_size``.
+
+    Labels are the weak labels (255 ignore), resized with nearest neighbour. ``set_epoch`` changes the
+    augmentation draws; index ``i`` in epoch ``e`` always gets the same augmentation for a seed.
+    With ``cache`` the resized uint8 frames are kept in memory (input_size W·H·4 bytes per frame).
+    """
+
+    def __init__(
+        self,
+        dataset,
+        ids: Sequence[int],
+        input_size: tuple[int, int],
+        augment_config: AugmentConfig | None = None,
+        seed: int = 0,
+        cache: bool = True,
+    ) -> None:
+        self.dataset = dataset
+        self.ids = tuple(int(i) for i in ids)
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.augment_config = augment_config
+        if augment_config is not None:
+            augment_config.validate()
+        self.seed = int(seed)
+        self.epoch = 0
+        self.cache = cache
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def load(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """The resized uint8 image and label of item ``index`` (no augmentation)."""
+        frame_id = self.ids[index]
+        hit = self._cache.get(frame_id)
+        if hit is not None:
+            return hit
+        image = np.asarray(self.dataset.image(frame_id))
+        label = self.dataset.label(frame_id)
+        if label is None or np.asarray(label).shape[:2] != image.shape[:2]:
+            raise InputError(
+                f"label of frame {frame_id} is missing or not the image's size", field=f"labels/{frame_id}"
+            )
+        pair = resize_pair(image, np.asarray(label, dtype=np.uint8), self.input_size)
+        if self.cache:
+            self._cache[frame_id] = pair
+        return pair
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        image_u8, label = self.load(index)
+        image = image_u8.astype(np.float32) / 255.0
+        if self.augment_config is not None:
+            rng = np.random.default_rng([self.seed, self.epoch, index])
+            image, label = augment(image, label, rng, self.augment_config)
+        return (
+            torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
+            torch.from_numpy(label.astype(np.int64)),
+        )
