@@ -84,7 +84,9 @@ class LidarMount:
 
     @property
     def n_beams(self) -> int:
-        return int(round(self.fov_rad / self.resolution_rad)) + 1
+        n = round(self.fov_rad / self.resolution_rad)
+        # A full circle would otherwise repeat its first beam (-180° and +180° are the same direction).
+        return n if self.fov_rad >= 2 * math.pi - 1e-9 else n + 1
 
     def angles(self) -> np.ndarray:
         """Beam angles (rad) in the lidar frame, counter-clockwise from x, centred on 0 (LaserScan order)."""
@@ -140,12 +142,16 @@ class RigConfig:
         if not isinstance(data, dict):
             raise InputError("the rig must be a mapping", path=source)
         _check_keys(data, {"camera", "lidar", "robot"}, source, "")
-        cam_d = dict(data.get("camera") or {})
-        lid_d = dict(data.get("lidar") or {})
-        rob_d = dict(data.get("robot") or {})
-        for name, d in (("camera", cam_d), ("lidar", lid_d), ("robot", rob_d)):
-            if not isinstance(d, dict):
-                raise InputError("must be a mapping", path=source, field=name)
+        # Check the type before copying: dict() of a list or a number raised a bare TypeError here.
+        sections: dict[str, dict[str, Any]] = {}
+        for name in ("camera", "lidar", "robot"):
+            sec = data.get(name)
+            if sec is None:
+                sec = {}
+            if not isinstance(sec, dict):
+                raise InputError(f"must be a mapping, got {sec!r}", path=source, field=name)
+            sections[name] = dict(sec)
+        cam_d, lid_d, rob_d = sections["camera"], sections["lidar"], sections["robot"]
 
         calib = cam_d.pop("calibration", None)
         hfov = cam_d.pop("hfov_deg", None)
@@ -168,8 +174,8 @@ class RigConfig:
                 dist=cam_model.dist,
             )
         elif hfov is not None:
-            w = int(cam_d.get("width", base.width))
-            h = int(cam_d.get("height", base.height))
+            w = _int(cam_d.get("width", base.width), source, "camera.width")
+            h = _int(cam_d.get("height", base.height), source, "camera.height")
             m = PinholeCamera.from_fov(w, h, math.radians(_num(hfov, source, "camera.hfov_deg")))
             base = replace(base, width=w, height=h, fx=m.fx, fy=m.fy, cx=m.cx, cy=m.cy)
         camera = _build(CameraMount, base, cam_d, source, "camera")
@@ -214,6 +220,12 @@ class RigConfig:
         for ok, key, msg in checks:
             if not ok:
                 raise InputError(msg, path=source, field=key)
+
+
+def _int(value: Any, source: str | Path, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(f"expected an integer, got {value!r}", path=source, field=key)
+    return value
 
 
 def _num(value: Any, source: str | Path, key: str) -> float:

@@ -72,8 +72,17 @@ class PinholeCamera:
 
     @property
     def vfov_rad(self) -> float:
-        """Vertical field of view (rad) of the undistorted image."""
-        return float(np.arctan(self.cy / self.fy) + np.arctan((self.height - 1 - self.cy) / self.fy))
+        """Vertical field of view (rad) of the undistorted image, from the top edge to the bottom edge.
+
+        Pixel centres are integers, so the image spans rows -0.5 .. height-0.5 (the same edge-to-edge
+        convention as :meth:`from_fov`; measuring between the outer pixel centres lost a pixel).
+        """
+        return float(np.arctan((self.cy + 0.5) / self.fy) + np.arctan((self.height - 0.5 - self.cy) / self.fy))
+
+    @property
+    def hfov_rad(self) -> float:
+        """Horizontal field of view (rad) of the undistorted image, edge to edge (inverse of :meth:`from_fov`)."""
+        return float(np.arctan((self.cx + 0.5) / self.fx) + np.arctan((self.width - 0.5 - self.cx) / self.fx))
 
     def undistorted(self) -> PinholeCamera:
         """The same intrinsics with zero distortion: the camera of a rectified image."""
