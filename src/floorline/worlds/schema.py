@@ -842,7 +842,7 @@ def placement_problem(
                 return f"({p[0]:g}, {p[1]:g}) is inside obstacles[{i}] ({ob.shape}, clearance {dist:.3f} m < robot radius {robot_radius:g} m)"
     if world.prior_map is not None:
         m = _cached_map(world.resolve(world.prior_map))
-        r_cells = int(math.ceil(robot_radius / m.resolution))
+        r_cells = math.ceil(robot_radius / m.resolution)
         ci, cj = m.world_to_cell(p[0], p[1])
         ii, jj = np.mgrid[-r_cells : r_cells + 1, -r_cells : r_cells + 1]
         disc = ii**2 + jj**2 <= (robot_radius / m.resolution) ** 2
