@@ -1,0 +1,159 @@
+"""Cartesian ↔ Frenet conversion against a :class:`ReferenceLine`.
+
+Frenet coordinates: ``s`` arc length along the reference line [m], ``l`` lateral offset [m], positive
+to the left of the direction of travel (REP 103: y left). Derivatives are taken with respect to ``s``:
+``l′ = dl/ds``, ``l″ = d²l/ds²``.
+
+Points are projected onto the nearest point of the line: a coarse lookup on the fine spline samples
+(KD-tree, vectorised), then a safeguarded Newton iteration (Newton steps, bisection whenever a step
+leaves the bracket or the Hessian is not positive) on the spline parameter for the root of
+``f(t) = (P(t) − p)·P′(t)`` inside the two sample intervals around the coarse hit. The projection is
+unique for points with ``|l| < 1/κ_max`` of the nearby line; beyond that "nearest" is still returned
+but a round trip may land elsewhere. Points beyond the ends project onto the straight extension of
+the line (``s < 0`` or ``s > length``), matching :meth:`ReferenceLine.evaluate`.
+
+Robot state ↔ Frenet uses the standard formulas (Werling et al. 2010; the same as Apollo's
+``CartesianFrenetConverter``), with ``Δθ = θ − θ_r`` and ``1 − κ_r l`` the lateral scale::
+
+    l′ = (1 − κ_r l) tan Δθ
+    l″ = −(κ_r′ l + κ_r l′) tan Δθ + (1 − κ_r l)/cos²Δθ · (κ (1 − κ_r l)/cos Δθ − κ_r)
+"""
+
+# ruff: noqa: E741  (``l`` is the Frenet lateral offset, the paper's and Apollo's name)
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from floorline.geometry.transforms import wrap_angle
+from floorline.planning.reference_line import ReferenceLine
+
+
+@dataclass(frozen=True)
+class FrenetState:
+    """Robot state in the Frenet frame: ``s`` [m], ``l`` [m], ``dl`` = l′ [-], ``ddl`` = l″ [1/m]."""
+
+    s: float
+    l: float
+    dl: float
+    ddl: float
+
+
+def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndarray:
+    """Spline parameter ``t`` of the nearest point on ``ref`` for each row of ``xy`` (N, 2)."""
+    pts = np.atleast_2d(np.asarray(xy, dtype=float))
+    tt = ref.table_t
+    _, k = ref.tree.query(pts)
+    k = np.asarray(k, dtype=int)
+    lo = tt[np.maximum(k - 1, 0)]
+    hi = tt[np.minimum(k + 1, len(tt) - 1)]
+    px, py = pts[:, 0], pts[:, 1]
+
+    def grad(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y, dx, dy, ddx, ddy = (ref.spline_x(t), ref.spline_y(t), ref.spline_x(t, 1),
+                                  ref.spline_y(t, 1), ref.spline_x(t, 2), ref.spline_y(t, 2))  # fmt: skip
+        ex, ey = x - px, y - py
+        return ex * dx + ey * dy, dx * dx + dy * dy + ex * ddx + ey * ddy
+
+    f_lo, _ = grad(lo)
+    f_hi, _ = grad(hi)
+    # Without a sign change the minimum sits on a bracket end (only happens at the line's ends, or
+    # for points far outside the unique band).
+    at_lo = f_lo >= 0.0
+    at_hi = (f_hi <= 0.0) & ~at_lo
+    active = ~(at_lo | at_hi)
+    t = np.where(at_lo, lo, np.where(at_hi, hi, tt[k]))
+    if np.any(active):
+        a, b, ta = lo[active], hi[active], t[active]
+        pxa, pya = px[active], py[active]
+        for _ in range(iterations):
+            x, y = ref.spline_x(ta), ref.spline_y(ta)
+            dx, dy = ref.spline_x(ta, 1), ref.spline_y(ta, 1)
+            ddx, ddy = ref.spline_x(ta, 2), ref.spline_y(ta, 2)
+            ex, ey = x - pxa, y - pya
+            f = ex * dx + ey * dy
+            fp = dx * dx + dy * dy + ex * ddx + ey * ddy
+            a = np.where(f < 0.0, ta, a)
+            b = np.where(f >= 0.0, ta, b)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tn = ta - f / fp
+            bad = ~(fp > 0.0) | ~(tn > a) | ~(tn < b)
+            tn = np.where(bad, 0.5 * (a + b), tn)
+            step = np.abs(tn - ta)
+            ta = tn
+            if np.all(step < 1e-14 * max(1.0, tt[-1])):
+                break
+        t[active] = ta
+    return t
+
+
+def cartesian_to_frenet(ref: ReferenceLine, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(s, l) [m] of world-frame points ``xy`` (N, 2)."""
+    pts = np.atleast_2d(np.asarray(xy, dtype=float))
+    if len(pts) == 0:
+        return np.empty(0), np.empty(0)
+    t = project(ref, pts)
+    x, y, dx, dy = ref.spline_x(t), ref.spline_y(t), ref.spline_x(t, 1), ref.spline_y(t, 1)
+    norm = np.hypot(dx, dy)
+    tx, ty = dx / norm, dy / norm
+    ex, ey = pts[:, 0] - x, pts[:, 1] - y
+    # ``along`` is ~0 at an interior foot point; at the ends it extends s along the straight extension.
+    along = ex * tx + ey * ty
+    s = ref.s_of_t(t) + along
+    l = tx * ey - ty * ex
+    return s, l
+
+
+def frenet_to_cartesian(ref: ReferenceLine, s: np.ndarray, l: np.ndarray) -> np.ndarray:
+    """World-frame points (N, 2) [m] for Frenet ``s``, ``l`` [m]."""
+    x, y, th, _, _ = ref.evaluate(np.asarray(s, dtype=float))
+    l = np.asarray(l, dtype=float)
+    return np.stack([x - np.sin(th) * l, y + np.cos(th) * l], axis=-1)
+
+
+def state_to_frenet(ref: ReferenceLine, x: float, y: float, yaw: float, kappa: float = 0.0) -> FrenetState:
+    """Frenet state (s, l, l′, l″) of a robot at (x, y) [m] with heading ``yaw`` [rad], path curvature
+    ``kappa`` [1/m]. ``|Δθ|`` must stay below π/2 (the robot faces along the line)."""
+    s, l, dl, ddl = states_to_frenet(ref, np.array([[x, y]]), np.array([yaw]), np.array([kappa]))
+    return FrenetState(float(s[0]), float(l[0]), float(dl[0]), float(ddl[0]))
+
+
+def states_to_frenet(
+    ref: ReferenceLine, xy: np.ndarray, yaw: np.ndarray, kappa: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised :func:`state_to_frenet`: arrays (s, l, l′, l″)."""
+    s, l = cartesian_to_frenet(ref, xy)
+    _, _, rth, rk, rdk = ref.evaluate(s)
+    one_minus = 1.0 - rk * l
+    dth = wrap_angle(np.asarray(yaw, dtype=float) - rth)
+    tan_d, cos_d = np.tan(dth), np.cos(dth)
+    dl = one_minus * tan_d
+    ddl = -(rdk * l + rk * dl) * tan_d + one_minus / cos_d**2 * (
+        np.asarray(kappa, dtype=float) * one_minus / cos_d - rk
+    )
+    return s, l, dl, ddl
+
+
+def frenet_to_states(
+    ref: ReferenceLine, s: np.ndarray, l: np.ndarray, dl: np.ndarray, ddl: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World-frame (x, y, yaw, kappa) for Frenet arrays (s, l, l′, l″) [m, m, -, 1/m]."""
+    s = np.asarray(s, dtype=float)
+    l, dl, ddl = (np.asarray(v, dtype=float) for v in (l, dl, ddl))
+    rx, ry, rth, rk, rdk = ref.evaluate(s)
+    x = rx - np.sin(rth) * l
+    y = ry + np.cos(rth) * l
+    one_minus = 1.0 - rk * l
+    dth = np.arctan2(dl, one_minus)
+    tan_d, cos_d = np.tan(dth), np.cos(dth)
+    kappa = ((ddl + (rdk * l + rk * dl) * tan_d) * cos_d**2 / one_minus + rk) * cos_d / one_minus
+    return x, y, wrap_angle(dth + rth), kappa
+
+
+def frenet_to_state(
+    ref: ReferenceLine, s: float, l: float, dl: float, ddl: float
+) -> tuple[float, float, float, float]:
+    """Scalar :func:`frenet_to_states`: (x, y, yaw, kappa)."""
+    x, y, th, k = frenet_to_states(ref, np.array([s]), np.array([l]), np.array([dl]), np.array([ddl]))
+    return float(x[0]), float(y[0]), float(th[0]), float(k[0])
