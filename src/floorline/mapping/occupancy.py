@@ -1,0 +1,290 @@
+"""Global log-odds occupancy grid fed by camera rays (DESIGN §5.4, paper Eqs. 5–7).
+
+Sign convention: log-odds ``L = log(p_occ / (1 − p_occ))``, **positive = occupied**. The paper writes
+``Odd(s) = P(s=1)/P(s=0)`` with s = 1 meaning *free*, so its log-odds is our −L; Eq. 6 (an obstacle
+observation, ``+K1/dis`` in our sign) and Eq. 7 (a free observation, ``−K2/dis``) are transcribed with
+that flip. ``dis`` is the length of the ray (camera floor point to its end, m), floored at
+``min_dist_m`` so near observations cannot blow up.
+
+Grid layout: ``logodds[row, col]``, row 0 at the bottom (lowest y), as nav_msgs/OccupancyGrid;
+cell (row, col) covers ``[x0 + col·res, x0 + (col+1)·res) × [y0 + row·res, y0 + (row+1)·res)``.
+
+Per frame, all rays are traced in one vectorised pass: integer Bresenham from the camera's cell to
+each end cell (closed form ``minor_i = ⌊(2·i·d_minor + d_major − 1) / (2·d_major)⌋``, equal cell for
+cell to the textbook decision-variable loop, see :func:`bresenham_reference`). Per frame each cell is
+updated **at most once**: a cell that ends an obstacle ray gets the largest ``+K1/dis`` among those rays
+and no decrement this frame (a hit wins, as in OctoMap); every other traversed cell gets the largest
+``K2/dis`` decrement among the rays crossing it (one frame is one measurement: 80 rays fanning out of
+the camera's cell must not count as 80 observations of it). Cells nearer than a column's visible floor
+(the blind zone under the camera) are not cleared. Values are clamped to [l_min, l_max].
+
+Numbers with the defaults (K1 = 0.4, K2 = 0.5, min_dist 0.5 m, threshold 0.7 → L_th = 0.847):
+one sighting adds at most 0.4/0.5 = 0.8 < L_th, so a single spurious obstacle never becomes credible;
+a saturated cell (3.5) seen through by rays of length D drops below the threshold after
+``ceil((3.5 − 0.847)/(0.5/D))`` frames (D = 2 m: 11 frames; D = 5 m: 27 frames).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from floorline.mapping.errors import MappingInputError
+
+if TYPE_CHECKING:
+    from floorline.io.map_server import OccupancyMap
+    from floorline.perception.obstacle_points import FrameObstacles
+
+
+@dataclass(frozen=True)
+class OccupancyConfig:
+    """Parameters of the occupancy grid.
+
+    Attributes:
+        resolution: cell size (m).
+        k_hit: K1 of Eq. 6 (log-odds · m): an obstacle end cell gets ``+k_hit / dis``.
+        k_miss: K2 of Eq. 7 (log-odds · m): traversed cells get ``−k_miss / dis``.
+        l_min, l_max: clamping bounds of the log-odds (OctoMap's −2.0 / +3.5).
+        threshold_prob: a cell with probability above this is a credible obstacle.
+        max_range_m: rays are cut here; a cut ray's end is no obstacle.
+        min_dist_m: floor of ``dis`` in the increments.
+    """
+
+    resolution: float = 0.05
+    k_hit: float = 0.4
+    k_miss: float = 0.5
+    l_min: float = -2.0
+    l_max: float = 3.5
+    threshold_prob: float = 0.7
+    max_range_m: float = 5.0
+    min_dist_m: float = 0.5
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.resolution > 0, "resolution", "must be positive"),
+            (self.k_hit > 0, "k_hit", "must be positive"),
+            (self.k_miss > 0, "k_miss", "must be positive"),
+            (self.l_min < 0 < self.l_max, "l_min", "needs l_min < 0 < l_max"),
+            (0.5 < self.threshold_prob < 1.0, "threshold_prob", "must lie in (0.5, 1)"),
+            (self.max_range_m > 0, "max_range_m", "must be positive"),
+            (self.min_dist_m > 0, "min_dist_m", "must be positive"),
+        ]
+        for ok, name, msg in checks:
+            if not ok:
+                raise MappingInputError(f"{msg}, got {getattr(self, name)!r}", field=f"occupancy.{name}")
+        if math.log(self.threshold_prob / (1 - self.threshold_prob)) >= self.l_max:
+            raise MappingInputError(
+                "threshold above l_max: nothing could become credible", field="occupancy.threshold_prob"
+            )
+
+    @property
+    def l_threshold(self) -> float:
+        """Log-odds of ``threshold_prob``."""
+        return math.log(self.threshold_prob / (1.0 - self.threshold_prob))
+
+    def frames_to_clear(self, ray_length_m: float) -> int:
+        """Frames of misses by rays of length ``ray_length_m`` that take a saturated cell below the threshold."""
+        step = self.k_miss / max(ray_length_m, self.min_dist_m)
+        return math.ceil((self.l_max - self.l_threshold) / step)
+
+
+def bresenham_reference(x0: int, y0: int, x1: int, y1: int) -> list[tuple[int, int]]:
+    """Cells (x, y) of the line from (x0, y0) to (x1, y1), both included: the textbook integer loop.
+
+    The scalar reference the vectorised tracer is tested against; works in every octant by stepping
+    the major axis and mirroring the signs.
+    """
+    dx, dy = abs(x1 - x0), abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    steep = dy > dx
+    dmaj, dmin = (dy, dx) if steep else (dx, dy)
+    err = 2 * dmin - dmaj
+    minor = 0
+    out = []
+    for i in range(dmaj + 1):
+        out.append((x0 + sx * minor, y0 + sy * i) if steep else (x0 + sx * i, y0 + sy * minor))
+        if err > 0:
+            minor += 1
+            err -= 2 * dmaj
+        err += 2 * dmin
+    return out
+
+
+def bresenham_rays(
+    x0: int, y0: int, x1: ArrayLike, y1: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """All cells of the lines from one start cell (x0, y0) to many end cells, in one pass.
+
+    Returns ``(ray, i, x, y)``: flat arrays with one entry per traversed cell, ``ray`` the line's index,
+    ``i`` the step along it (0 = start, ``max(|dx|, |dy|)`` = end cell); cells of a line are consecutive.
+    """
+    x1 = np.asarray(x1, dtype=np.int64).reshape(-1)
+    y1 = np.asarray(y1, dtype=np.int64).reshape(-1)
+    dx, dy = x1 - x0, y1 - y0
+    adx, ady = np.abs(dx), np.abs(dy)
+    steep = ady > adx
+    dmaj = np.maximum(adx, ady)
+    dmin = np.minimum(adx, ady)
+    counts = dmaj + 1
+    ray = np.repeat(np.arange(len(x1), dtype=np.int64), counts)
+    starts = np.cumsum(counts) - counts
+    i = np.arange(int(counts.sum()), dtype=np.int64) - np.repeat(starts, counts)
+    dmaj_r, dmin_r = dmaj[ray], dmin[ray]
+    minor = (2 * i * dmin_r + dmaj_r - 1) // np.maximum(2 * dmaj_r, 1)
+    minor = np.where(dmaj_r > 0, minor, 0)
+    sx = np.where(dx[ray] >= 0, 1, -1)
+    sy = np.where(dy[ray] >= 0, 1, -1)
+    st = steep[ray]
+    x = x0 + sx * np.where(st, minor, i)
+    y = y0 + sy * np.where(st, i, minor)
+    return ray, i, x, y
+
+
+class OccupancyGrid:
+    """A fixed-extent log-odds grid in the map frame (see the module docstring for conventions)."""
+
+    def __init__(
+        self, origin_xy: ArrayLike, shape: tuple[int, int], config: OccupancyConfig | None = None
+    ) -> None:
+        self.config = config if config is not None else OccupancyConfig()
+        ny, nx = (int(v) for v in shape)
+        if ny <= 0 or nx <= 0:
+            raise MappingInputError(f"grid shape must be positive, got {shape}", field="occupancy.shape")
+        self.origin = np.asarray(origin_xy, dtype=float).reshape(2)
+        self.logodds = np.zeros((ny, nx), dtype=np.float64)
+        self.observed = np.zeros((ny, nx), dtype=bool)
+
+    @classmethod
+    def from_bounds(
+        cls,
+        bounds: tuple[float, float, float, float],
+        config: OccupancyConfig | None = None,
+        margin_m: float = 0.0,
+    ) -> OccupancyGrid:
+        """Grid covering ``(xmin, ymin, xmax, ymax)`` (m) plus ``margin_m`` on every side."""
+        cfg = config if config is not None else OccupancyConfig()
+        x0, y0, x1, y1 = (float(v) for v in bounds)
+        if not (x1 > x0 and y1 > y0):
+            raise MappingInputError(f"empty bounds {bounds}", field="occupancy.bounds")
+        x0, y0, x1, y1 = x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m
+        nx = math.ceil((x1 - x0) / cfg.resolution - 1e-9)
+        ny = math.ceil((y1 - y0) / cfg.resolution - 1e-9)
+        return cls((x0, y0), (ny, nx), cfg)
+
+    # --- geometry ----------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.logodds.shape  # type: ignore[return-value]
+
+    @property
+    def resolution(self) -> float:
+        return self.config.resolution
+
+    def cell_of(self, xy: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(rows, cols) of the cells holding (N, 2) world points; may lie outside the grid."""
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        cols = np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        rows = np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        return rows, cols
+
+    def cell_centers(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.float64]:
+        """(N, 2) world xy of cell centres."""
+        r = np.asarray(rows, dtype=float).reshape(-1)
+        c = np.asarray(cols, dtype=float).reshape(-1)
+        return np.column_stack(
+            [self.origin[0] + (c + 0.5) * self.resolution, self.origin[1] + (r + 0.5) * self.resolution]
+        )
+
+    def inside(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.bool_]:
+        ny, nx = self.shape
+        r, c = np.asarray(rows), np.asarray(cols)
+        return (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
+
+    # --- update ------------------------------------------------------------------------------
+    def update(self, frame: FrameObstacles) -> None:
+        """Fold one frame's rays into the grid (all rays at once; see the module docstring)."""
+        cfg = self.config
+        cam = np.asarray(frame.camera_xy, dtype=float).reshape(2)
+        end = np.asarray(frame.end_xy, dtype=float).reshape(-1, 2)
+        dist = np.asarray(frame.dist, dtype=float).reshape(-1)
+        hit = np.asarray(frame.is_obstacle, dtype=bool).reshape(-1)
+        near = getattr(frame, "near_dist", None)
+        near = np.zeros(len(end)) if near is None else np.asarray(near, dtype=float).reshape(-1)
+        if not (len(end) == len(dist) == len(hit) == len(near)):
+            raise MappingInputError(
+                "end_xy, dist, is_obstacle and near_dist must have one entry per ray", field="frame"
+            )
+        ok = np.isfinite(end).all(axis=1) & np.isfinite(dist)
+        end, dist, hit, near = end[ok], dist[ok], hit[ok], near[ok]
+        if len(end) == 0:
+            return
+        # Cut rays at the grid's own trusted range; a cut ray ends in free space.
+        long = dist > cfg.max_range_m
+        if long.any():
+            end = end.copy()
+            end[long] = cam + (end[long] - cam) * (cfg.max_range_m / dist[long])[:, None]
+            dist = np.where(long, cfg.max_range_m, dist)
+            hit = hit & ~long
+
+        r0, c0 = self.cell_of(cam)
+        r1, c1 = self.cell_of(end)
+        ray, i, cx, ry = bresenham_rays(int(c0[0]), int(r0[0]), c1, r1)
+        last = i == np.maximum(np.abs(c1 - c0[0]), np.abs(r1 - r0[0]))[ray]
+        is_hit_cell = last & hit[ray]
+        d_eff = np.maximum(dist, cfg.min_dist_m)
+        # Blind zone: cells whose centre is nearer than the column's first visible floor stay untouched.
+        centres_x = self.origin[0] + (cx + 0.5) * self.resolution
+        centres_y = self.origin[1] + (ry + 0.5) * self.resolution
+        d_cell = np.hypot(centres_x - cam[0], centres_y - cam[1])
+        seen = (d_cell >= near[ray] - 0.5 * self.resolution) | is_hit_cell
+        keep = self.inside(ry, cx) & seen
+        ray, cx, ry, is_hit_cell = ray[keep], cx[keep], ry[keep], is_hit_cell[keep]
+        if len(ray) == 0:
+            return
+
+        # Aggregate in a scratch window around the frame's cells: one value per cell and sign.
+        rmin, rmax, cmin, cmax = ry.min(), ry.max(), cx.min(), cx.max()
+        wh, ww = int(rmax - rmin + 1), int(cmax - cmin + 1)
+        local = (ry - rmin) * ww + (cx - cmin)
+        hit_inc = np.zeros(wh * ww)
+        miss_dec = np.zeros(wh * ww)
+        np.maximum.at(hit_inc, local[is_hit_cell], (cfg.k_hit / d_eff)[ray[is_hit_cell]])
+        np.maximum.at(miss_dec, local[~is_hit_cell], (cfg.k_miss / d_eff)[ray[~is_hit_cell]])
+        delta = np.where(hit_inc > 0, hit_inc, -miss_dec).reshape(wh, ww)
+        touched = (hit_inc > 0) | (miss_dec > 0)
+        win = (slice(int(rmin), int(rmax) + 1), slice(int(cmin), int(cmax) + 1))
+        sub = self.logodds[win]
+        np.clip(sub + delta, cfg.l_min, cfg.l_max, out=sub)
+        self.observed[win] |= touched.reshape(wh, ww)
+
+    # --- queries -----------------------------------------------------------------------------
+    def probability(self) -> NDArray[np.float64]:
+        """Occupancy probability per cell, ``1 / (1 + e^−L)`` (0.5 for never-observed cells)."""
+        return 1.0 / (1.0 + np.exp(-self.logodds))
+
+    def credible_mask(self) -> NDArray[np.bool_]:
+        """Cells whose probability exceeds ``threshold_prob``: obstacles the planner should trust."""
+        return self.logodds > self.config.l_threshold
+
+    def credible_points(self) -> NDArray[np.float64]:
+        """(N, 2) world xy (m) of the centres of credible cells."""
+        rows, cols = np.nonzero(self.credible_mask())
+        return self.cell_centers(rows, cols)
+
+    def to_ros(self) -> OccupancyMap:
+        """nav_msgs/OccupancyGrid-style map: int8 0..100 (probability × 100), −1 where never observed."""
+        from floorline.io.map_server import OccupancyMap
+
+        data = np.rint(self.probability() * 100.0).astype(np.int8)
+        data[~self.observed] = -1
+        return OccupancyMap(
+            data=data,
+            resolution=self.resolution,
+            origin=(float(self.origin[0]), float(self.origin[1]), 0.0),
+            occupied_thresh=self.config.threshold_prob,
+        )

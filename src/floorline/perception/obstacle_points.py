@@ -1,0 +1,151 @@
+"""Key obstacle points of a drivable mask, in the world frame (DESIGN §5.3, paper Sec. IV-C).
+
+One ray per image column: the column scan (``segmentation.boundary.key_obstacle_pixels``) gives the
+first non-drivable pixel above the bottom run of drivable pixels. Its lower edge, ``v = row + 0.5``
+(the junction between the last floor pixel and the obstacle), is intersected with the floor plane
+z = 0 through the camera pose ``T_map_optical = pose2d_to_T(pose) @ T_base_optical``.
+
+A column carries an obstacle only when that junction lies on the floor in front of the camera within
+the trusted range. Every other column is a *miss* ray that still clears the floor it saw: its end is
+the farthest visible floor point of the column (the top edge of the free run), capped at the trusted
+range; a free run that reaches the horizon or the top of the image ends at the trusted range. Dropping
+such rays leaves stale obstacles in the map (the "ghost obstacles" of nav2 #4297).
+
+Rays start at the camera's floor point (the optical centre projected onto z = 0) and end points lie
+along the horizontal component of each pixel's ray, so ``end = camera_xy + dist · u`` exactly (the floor
+point of a pixel is ``o + t d``; its offset from ``o`` in the floor plane is ``t d_xy``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from floorline.errors import InputError
+from floorline.geometry.camera import PinholeCamera, backproject_to_floor
+from floorline.geometry.transforms import pose2d_to_T
+from floorline.rig import RigConfig
+
+DEFAULT_MAX_RANGE_M = 5.0
+
+
+@dataclass(frozen=True)
+class FrameObstacles:
+    """The rays of one frame in the world (map) frame, metres.
+
+    Attributes:
+        camera_xy: (2,) the camera's floor point (optical centre dropped onto z = 0): where rays start.
+        end_xy: (W, 2) end of each column's ray: the obstacle junction for obstacle columns, else the
+            farthest visible floor point capped at the trusted range.
+        is_obstacle: (W,) bool, True where the end point is an obstacle (to be marked occupied).
+        dist: (W,) horizontal distance from ``camera_xy`` to ``end_xy`` (m); the ``dis`` of Eqs. 6–7.
+        near_dist: (W,) distance of the nearest floor the column sees (the bottom edge of the image):
+            the floor between the camera and it is the blind zone and must not be cleared (an obstacle
+            the robot drives up to leaves the view at the bottom; it has not gone away).
+        columns: (W,) image columns the rays belong to (after subsampling).
+        max_range_m: the trusted range the rays were cut at.
+    """
+
+    camera_xy: NDArray[np.float64]
+    end_xy: NDArray[np.float64]
+    is_obstacle: NDArray[np.bool_]
+    dist: NDArray[np.float64]
+    near_dist: NDArray[np.float64]
+    columns: NDArray[np.int64]
+    max_range_m: float
+
+    @property
+    def obstacle_xy(self) -> NDArray[np.float64]:
+        """(M, 2) world xy of the key obstacle points of this frame."""
+        return self.end_xy[self.is_obstacle]
+
+
+def key_pixel_rows(mask: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Per column, the row of the key obstacle pixel and whether the column has one.
+
+    Delegates to ``floorline.segmentation.boundary.key_obstacle_pixels`` (torch-free); accepts its
+    ``(rows, has_obstacle)`` or ``(cols, rows, has_obstacle)`` form.
+    """
+    from floorline.segmentation.boundary import key_obstacle_pixels
+
+    out = key_obstacle_pixels(np.asarray(mask))
+    rows, has = out[-2], out[-1]
+    return np.asarray(rows, dtype=float), np.asarray(has, dtype=bool)
+
+
+def frame_obstacles(
+    mask: ArrayLike,
+    rig: RigConfig,
+    pose: ArrayLike,
+    max_range_m: float = DEFAULT_MAX_RANGE_M,
+    column_step: int = 1,
+    undistort: bool | None = None,
+) -> FrameObstacles:
+    """Rays of a drivable mask (H×W uint8, 1 = drivable) seen from robot ``pose`` (x, y, yaw).
+
+    Args:
+        mask: the predicted mask; if its size differs from the rig camera's, the intrinsics are scaled.
+        rig: camera intrinsics and mounting.
+        pose: robot pose in the map frame (m, rad).
+        max_range_m: trusted range (m, horizontal from the camera): obstacles beyond carry no obstacle
+            and miss rays stop there.
+        column_step: keep every k-th column (0, k, 2k, ...).
+        undistort: treat mask pixels as raw (distorted) pixels; default: when the camera has distortion.
+    """
+    m = np.asarray(mask)
+    if m.ndim != 2:
+        raise InputError(f"mask must be H×W, got shape {m.shape}", field="mask")
+    if not (max_range_m > 0):
+        raise InputError(f"must be positive, got {max_range_m}", field="max_range_m")
+    if int(column_step) < 1:
+        raise InputError(f"must be >= 1, got {column_step}", field="column_step")
+    h, w = m.shape
+    camera: PinholeCamera = rig.camera.model()
+    if (camera.width, camera.height) != (w, h):
+        camera = camera.scaled(w, h)
+    if undistort is None:
+        undistort = camera.has_distortion
+
+    rows, has = key_pixel_rows(m)
+    cols = np.arange(0, w, int(column_step))
+    rows, has = rows[cols], has[cols]
+    # Junction below the key pixel; a free run to the top ends at the image's top edge.
+    v = np.where(has, rows + 0.5, -0.5)
+    uv = np.column_stack([cols.astype(float), v])
+
+    T_map_optical = pose2d_to_T(pose) @ rig.camera.T_base_optical()
+    origin = T_map_optical[:3, 3]
+    camera_xy = origin[:2].copy()
+    pts, valid = backproject_to_floor(camera, T_map_optical, uv, undistort=undistort)
+    # Horizontal direction of each column's ray: the floor point lies exactly along it.
+    d = camera.pixel_rays(uv, undistort=undistort) @ T_map_optical[:3, :3].T
+    dxy = d[:, :2]
+    norm = np.hypot(dxy[:, 0], dxy[:, 1])
+    unit = dxy / np.where(norm > 1e-12, norm, 1.0)[:, None]
+    dist_floor = np.where(valid, np.hypot(pts[:, 0] - origin[0], pts[:, 1] - origin[1]), np.inf)
+
+    is_obstacle = has & valid & (dist_floor <= max_range_m)
+    dist = np.minimum(dist_floor, max_range_m)
+    end_xy = camera_xy + dist[:, None] * unit
+    # A ray pointing straight up/down has no horizontal direction: it sees nothing of the floor plane.
+    degenerate = norm <= 1e-12
+    dist = np.where(degenerate, 0.0, dist)
+    end_xy[degenerate] = camera_xy
+    is_obstacle &= ~degenerate
+
+    # Near edge of the view per column: the bottom edge of the image (the floor below it is unseen).
+    uv_bottom = np.column_stack([cols.astype(float), np.full(len(cols), h - 0.5)])
+    pts_b, valid_b = backproject_to_floor(camera, T_map_optical, uv_bottom, undistort=undistort)
+    near = np.where(valid_b, np.hypot(pts_b[:, 0] - origin[0], pts_b[:, 1] - origin[1]), np.inf)
+    near = np.minimum(near, dist)
+    return FrameObstacles(
+        camera_xy=camera_xy,
+        end_xy=end_xy,
+        is_obstacle=is_obstacle,
+        dist=dist,
+        near_dist=near,
+        columns=cols.astype(np.int64),
+        max_range_m=float(max_range_m),
+    )
