@@ -43,3 +43,72 @@ def scene(
         boundary[c0 : c0 + bw] = np.maximum(boundary[c0 : c0 + bw], bottom)
     mask = (rows >= boundary[None, :]).astype(np.uint8)
     return np.clip(image, 0, 255).astype(np.uint8), mask
+
+
+WORLD_COLOURS = [
+    ((170, 120, 70), (70, 110, 180)),
+    ((150, 150, 150), (200, 190, 120)),
+    ((90, 140, 90), (180, 90, 90)),
+    ((120, 100, 160), (220, 220, 210)),
+]
+
+
+def small_rig(width: int = 64, height: int = 48):
+    """The default rig with a small camera (same field of view)."""
+    from dataclasses import replace
+
+    from floorline.rig import RigConfig
+
+    rig = RigConfig()
+    s = width / rig.camera.width
+    cam = replace(
+        rig.camera,
+        width=width,
+        height=height,
+        fx=rig.camera.fx * s,
+        fy=rig.camera.fy * s,
+        cx=(width - 1) / 2,
+        cy=(height - 1) / 2,
+    )
+    return replace(rig, camera=cam)
+
+
+def write_dataset(
+    path,
+    worlds: tuple[tuple[str, str], ...] = (("a", "train"), ("b", "train"), ("c", "train"), ("d", "test")),
+    frames_per_world: int = 4,
+    size: tuple[int, int] = (64, 48),
+    seed: int = 0,
+    ignore_cols: int = 3,
+):
+    """A dataset folder of synthetic scenes through ``DatasetWriter``.
+
+    Weak labels are the exact free space with the outermost ``ignore_cols`` columns on each side
+    marked 255 (as outside a lidar's field of view); ``gt`` is the exact free space.
+    """
+    from floorline.dataset import DatasetWriter, Frame
+
+    rng = np.random.default_rng(seed)
+    rig = small_rig(*size)
+    with DatasetWriter(path, rig, {"source": "synthetic test scenes"}) as writer:
+        for k, (world, split) in enumerate(worlds):
+            floor_rgb, wall_rgb = WORLD_COLOURS[k % len(WORLD_COLOURS)]
+            for i in range(frames_per_world):
+                image, gt = scene(rng, *size, floor_rgb=floor_rgb, wall_rgb=wall_rgb)
+                label = gt.copy()
+                if ignore_cols:
+                    label[:, :ignore_cols] = 255
+                    label[:, -ignore_cols:] = 255
+                writer.add(
+                    Frame(
+                        image=image,
+                        label=label,
+                        scan=np.full(16, np.inf, np.float32),
+                        world=world,
+                        pose=(float(i), 0.0, 0.0),
+                        stamp=0.1 * i,
+                        split=split,
+                        gt=gt,
+                    )
+                )
+    return path

@@ -27,13 +27,13 @@ neighbour, so the boundary is quantised to ``height / work_height`` rows.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from floorline.errors import InputError
+from floorline.segmentation.runtime import Segmenter, check_rgb
 
 
 @dataclass(frozen=True)
@@ -95,22 +95,16 @@ def column_free_space(floor: np.ndarray) -> np.ndarray:
     return (rows >= height - run[None, :]).astype(np.uint8)
 
 
-def _check_rgb(rgb: np.ndarray) -> np.ndarray:
-    rgb = np.asarray(rgb)
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InputError(f"expected an H×W×3 uint8 RGB image, got shape {rgb.shape} dtype {rgb.dtype}")
-    return rgb
-
-
-class ClassicSegmenter:
+class ClassicSegmenter(Segmenter):
     """Ulrich & Nourbakhsh's floor detector behind the runtime's ``Segmenter`` interface.
 
     ``predict(rgb)`` takes an H×W×3 uint8 RGB image and returns the H×W uint8 drivable mask (0/1) at
-    the input size; ``predict_batch`` does the same for a sequence or an N×H×W×3 array.
+    the input size; ``predict_batch`` (from ``Segmenter``) does the same for several images.
     """
 
     name = "classic"
-    backend = "numpy"
+    backend = "classic"
+    parameters = None
 
     def __init__(self, config: ClassicConfig | None = None) -> None:
         self.config = config or ClassicConfig()
@@ -121,7 +115,7 @@ class ClassicSegmenter:
     def floor_pixels(self, rgb: np.ndarray) -> np.ndarray:
         """Per-pixel classification at work resolution: boolean h×w, True where the pixel looks like floor."""
         cfg = self.config
-        rgb = _check_rgb(rgb)
+        rgb = check_rgb(rgb)
         w, h = cfg.work_size
         img = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA) if rgb.shape[:2] != (h, w) else rgb
         if cfg.blur_px > 1:
@@ -148,19 +142,12 @@ class ClassicSegmenter:
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
         """H×W uint8 drivable mask (1 drivable, 0 not) at the input image's size."""
-        rgb = _check_rgb(rgb)
+        rgb = check_rgb(rgb)
         mask = column_free_space(self.floor_pixels(rgb))
         height, width = rgb.shape[:2]
         if mask.shape != (height, width):
             mask = cv2.resize(mask, (width, height), interpolation=cv2.INTER_NEAREST)
         return mask
-
-    def predict_batch(self, images: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
-        """N×H×W uint8 masks for N images of one size."""
-        masks = [self.predict(img) for img in images]
-        if not masks:
-            raise InputError("predict_batch got no images")
-        return np.stack(masks)
 
     def __repr__(self) -> str:
         return f"ClassicSegmenter({self.config})"

@@ -1,0 +1,477 @@
+"""Training a segmentation network on the weak labels (DESIGN §5.2, §6).
+
+``train(dataset, out, config)`` fits ``create_model(config.model, ...)`` with cross-entropy that ignores
+label 255, AdamW and a one-cycle (or cosine) learning-rate schedule stepped per batch. Only the weak
+labels are read — never ``gt/`` — and model selection uses the validation split's *weak-label* mIoU,
+so the simulator's ground truth stays untouched until ``evaluate``.
+
+Run folder ``out``::
+
+    last.pt        model, optimiser, schedule, RNG state and history after the latest epoch (--resume)
+    best.pt        the epoch with the highest validation mIoU (the last epoch when there is no validation)
+    metrics.json   the config, the split, per-epoch train loss / val mIoU / time, the budget
+    curves.png     loss and validation IoU against epoch
+
+Repeatability: the seed fixes the model's initialisation (``torch.manual_seed`` before construction),
+the data order (``DistributedSampler(seed=...)``, also with a single process) and every augmentation
+draw (seeded by ``(seed, epoch, index)``); ``num_workers`` is 0. With the same seed, data, thread count
+and torch build a run reproduces bit for bit, and resuming from ``last.pt`` gives the same weights as
+not stopping (the torch RNG state is stored too, for dropout).
+
+Data parallel: launched by ``torchrun`` (``RANK``/``WORLD_SIZE`` in the environment) or inside an
+already initialised process group, the model is wrapped in ``DistributedDataParallel`` (gloo on CPU),
+each rank trains on its shard of every epoch, losses and validation counts are summed over ranks, and
+only rank 0 writes the run folder. At the end the replicas' parameters and buffers are compared and the
+largest difference is stored in ``metrics.json`` (``ddp.replica_max_abs_diff``; 0.0 when in sync).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch.utils.data import DataLoader, DistributedSampler
+
+from floorline.errors import InputError
+from floorline.segmentation import MODEL_NAMES
+from floorline.segmentation.data import IGNORE, AugmentConfig, SegmentationFrames, split_by_world
+
+SCHEDULES = ("onecycle", "cosine")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """What a training run does. ``input_size`` is (width, height) px; None = the model's default."""
+
+    model: str = "fast"
+    width: float | None = None
+    input_size: tuple[int, int] | None = None
+    epochs: int = 20
+    batch_size: int = 8
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    schedule: str = "onecycle"
+    seed: int = 0
+    val_fraction: float = 0.2
+    threads: int | None = None
+    augment: AugmentConfig | None = field(default_factory=AugmentConfig)
+    cache: bool = True
+
+    def validate(self) -> None:
+        if self.model not in MODEL_NAMES:
+            raise InputError(
+                f"unknown model {self.model!r}; valid names: {', '.join(MODEL_NAMES)}", field="model"
+            )
+        if self.epochs < 1:
+            raise InputError(f"must be ≥ 1, got {self.epochs}", field="epochs")
+        if self.batch_size < 1:
+            raise InputError(f"must be ≥ 1, got {self.batch_size}", field="batch_size")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise InputError(f"must be a positive number, got {self.lr}", field="lr")
+        if self.schedule not in SCHEDULES:
+            raise InputError(
+                f"must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}", field="schedule"
+            )
+        if self.threads is not None and self.threads < 1:
+            raise InputError(f"must be ≥ 1, got {self.threads}", field="threads")
+        if self.augment is not None:
+            self.augment.validate()
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["input_size"] = list(self.input_size) if self.input_size is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        d = dict(d)
+        if d.get("input_size") is not None:
+            d["input_size"] = tuple(d["input_size"])
+        if d.get("augment") is not None:
+            d["augment"] = AugmentConfig(**d["augment"])
+        return cls(**d)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"320x240"`` -> (320, 240); an ``InputError`` naming the value otherwise."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"expected WIDTHxHEIGHT like 320x240, got {text!r}", field="input-size") from None
+    if w <= 0 or h <= 0:
+        raise InputError(f"width and height must be positive, got {text!r}", field="input-size")
+    return w, h
+
+
+# --- distributed helpers -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Dist:
+    rank: int = 0
+    world: int = 1
+    owns_group: bool = False
+
+    @property
+    def active(self) -> bool:
+        return self.world > 1
+
+
+def _setup_distributed() -> _Dist:
+    """Join torchrun's process group (gloo) when launched by it; reuse one that is already set up."""
+    if dist.is_available() and dist.is_initialized():
+        return _Dist(dist.get_rank(), dist.get_world_size(), False)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1:
+        dist.init_process_group("gloo")
+        return _Dist(dist.get_rank(), dist.get_world_size(), True)
+    return _Dist()
+
+
+def _all_sum(values: list[float], ctx: _Dist) -> list[float]:
+    t = torch.tensor(values, dtype=torch.float64)
+    if ctx.active:
+        dist.all_reduce(t, op=dist.ReduceOp.SUM)
+    return t.tolist()
+
+
+def _replica_diff(model: torch.nn.Module, ctx: _Dist) -> float:
+    """Largest |difference| of any parameter or buffer between the ranks (0 on one process)."""
+    flat = torch.cat([t.detach().double().flatten() for t in (*model.parameters(), *model.buffers())])
+    if not ctx.active:
+        return 0.0
+    hi, lo = flat.clone(), flat.clone()
+    dist.all_reduce(hi, op=dist.ReduceOp.MAX)
+    dist.all_reduce(lo, op=dist.ReduceOp.MIN)
+    return float((hi - lo).abs().max())
+
+
+# --- metrics --------------------------------------------------------------------------------------
+
+
+def confusion_counts(pred: torch.Tensor, target: torch.Tensor) -> np.ndarray:
+    """2×2 counts ``[true class, predicted class]`` over pixels whose target is not 255."""
+    valid = target != IGNORE
+    idx = target[valid] * 2 + pred[valid]
+    return torch.bincount(idx, minlength=4).reshape(2, 2).numpy().astype(np.int64)
+
+
+def iou_from_confusion(conf: np.ndarray) -> tuple[float, dict[str, float]]:
+    """(mean IoU, per-class IoU) from summed 2×2 counts; a class absent from both is IoU 1."""
+    ious = {}
+    for k, name in ((1, "drivable"), (0, "non_drivable")):
+        inter = conf[k, k]
+        union = conf[k, :].sum() + conf[:, k].sum() - inter
+        ious[name] = float(inter / union) if union else 1.0
+    return (ious["drivable"] + ious["non_drivable"]) / 2.0, ious
+
+
+@torch.no_grad()
+def _validate(model: torch.nn.Module, frames: SegmentationFrames, ctx: _Dist, batch_size: int) -> np.ndarray:
+    model.eval()
+    conf = np.zeros((2, 2), np.int64)
+    mine = list(range(ctx.rank, len(frames), ctx.world))
+    for start in range(0, len(mine), batch_size):
+        items = [frames[i] for i in mine[start : start + batch_size]]
+        x = torch.stack([it[0] for it in items])
+        y = torch.stack([it[1] for it in items])
+        conf += confusion_counts(model(x).argmax(dim=1), y)
+    return np.asarray(_all_sum(conf.flatten().tolist(), ctx), dtype=np.int64).reshape(2, 2)
+
+
+# --- checkpoints ----------------------------------------------------------------------------------
+
+
+def _write_json(obj: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def _plot_curves(history: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    ax.plot(epochs, [h["train_loss"] for h in history], "o-", color="tab:blue", label="train loss")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("cross-entropy (weak labels)", color="tab:blue")
+    vals = [(h["epoch"], h["val_miou"]) for h in history if h["val_miou"] is not None]
+    if vals:
+        ax2 = ax.twinx()
+        ax2.plot(*zip(*vals), "s-", color="tab:orange", label="val mIoU")
+        ax2.set_ylabel("validation mIoU (weak labels)", color="tab:orange")
+    ax.set_title("training curves")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python, numpy and torch.
+
+    The training loop itself draws only from torch's global generator (initialisation, dropout) and
+    from explicitly seeded generators (data order, augmentation); python's and numpy's global
+    generators are seeded for any library code that uses them.
+    """
+    random.seed(seed)
+    np.random.seed(seed % 2**32)  # noqa: NPY002 - the legacy global RNG, for code that uses it
+    torch.manual_seed(seed)
+
+
+# --- the loop -------------------------------------------------------------------------------------
+
+
+def _model_kwargs(config: TrainConfig) -> dict[str, Any]:
+    kw: dict[str, Any] = {}
+    if config.width is not None:
+        kw["width"] = config.width
+    if config.input_size is not None:
+        kw["input_size"] = tuple(config.input_size)
+    return kw
+
+
+def _load_resume(out: Path, config: TrainConfig | None) -> dict[str, Any]:
+    from floorline.segmentation.models import load_checkpoint
+
+    path = out / "last.pt"
+    if not path.is_file():
+        raise InputError("cannot resume: no last.pt in the run folder", path=out)
+    _, ckpt = load_checkpoint(path)
+    state = ckpt.get("extra", {}).get("train_state")
+    if not isinstance(state, dict):
+        raise InputError("checkpoint holds no training state (not a last.pt of a training run)", path=path)
+    state = dict(state, state_dict=ckpt["state_dict"])
+    stored = TrainConfig.from_dict(state["train_config"])
+    if config is not None:
+        for key in ("model", "width", "input_size", "epochs", "batch_size", "seed", "schedule"):
+            given, saved = getattr(config, key), getattr(stored, key)
+            if given is not None and given != saved:
+                raise InputError(
+                    f"run was started with {key}={saved!r}, resume got {given!r}", path=path, field=key
+                )
+    return state
+
+
+def train(
+    dataset: Any,
+    out: str | Path,
+    config: TrainConfig | None = None,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    on_epoch: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Train on ``dataset`` (a ``floorline.dataset.Dataset`` or a folder) into run folder ``out``.
+
+    With ``resume`` the run continues after the epoch stored in ``out/last.pt``, with that run's
+    config (a ``config`` given as well must agree on model, size, epochs, batch, seed and schedule).
+    ``on_epoch(record)`` is called on every rank after each epoch's checkpoint is written (an
+    exception raised there stops the run as an interruption would). Returns the ``metrics.json``
+    content. Under data parallelism every rank returns it; only rank 0
+    writes files.
+    """
+    from floorline.dataset import Dataset
+
+    out = Path(out)
+    if not isinstance(dataset, Dataset):
+        dataset = Dataset.open(dataset)
+    state = None
+    if resume:
+        state = _load_resume(out, config)
+        saved = TrainConfig.from_dict(state["train_config"])
+        # runtime-only settings may change on resume
+        config = replace(saved, threads=config.threads if config else saved.threads)
+    config = config or TrainConfig()
+    config.validate()
+    if not resume and (out / "last.pt").exists():
+        raise InputError("run folder already holds a run (use --resume to continue it)", path=out)
+
+    ctx = _setup_distributed()
+    try:
+        return _train(dataset, out, config, state, ctx, progress, on_epoch)
+    finally:
+        if ctx.owns_group:
+            dist.destroy_process_group()
+
+
+def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, Any]:
+    from floorline.segmentation.models import create_model, save_checkpoint
+
+    threads = config.threads or max(1, (os.cpu_count() or 1) // ctx.world)
+    torch.set_num_threads(threads)
+    seed_everything(config.seed)
+    model = create_model(config.model, **_model_kwargs(config))
+    input_size = tuple(model.config["input_size"])
+
+    split = split_by_world(dataset.frames, config.val_fraction, config.seed)
+    train_set = SegmentationFrames(
+        dataset, split.train_ids, input_size, config.augment, config.seed, config.cache
+    )
+    val_set = SegmentationFrames(dataset, split.val_ids, input_size, None, config.seed, config.cache)
+    sampler = DistributedSampler(
+        train_set, num_replicas=ctx.world, rank=ctx.rank, shuffle=True, seed=config.seed, drop_last=False
+    )
+    steps_per_epoch = math.ceil(len(sampler) / config.batch_size)
+    total_steps = steps_per_epoch * config.epochs
+
+    net: torch.nn.Module = model
+    if ctx.active:
+        net = torch.nn.parallel.DistributedDataParallel(model)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    if config.schedule == "onecycle":
+        scheduler = torch.optim.lr_scheduler.OneCycleLR(
+            optimizer, max_lr=config.lr, total_steps=total_steps, pct_start=0.15
+        )
+    else:
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=total_steps)
+
+    history: list[dict[str, Any]] = []
+    best = {"epoch": None, "val_miou": None}
+    start_epoch = 0
+    wall_before = 0.0
+    if state is not None:
+        model.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        torch.set_rng_state(state["torch_rng"])
+        history = list(state["history"])
+        best = dict(state["best"])
+        start_epoch = int(state["epoch"]) + 1
+        wall_before = float(state.get("wall_s", 0.0))
+
+    lead = ctx.rank == 0
+    if lead:
+        out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    def metrics(replica_diff: float | None = None) -> dict[str, Any]:
+        m = {
+            "model": dict(model.config),
+            "config": config.to_dict(),
+            "split": {
+                "source": split.source,
+                "train_worlds": list(split.train_worlds),
+                "val_worlds": list(split.val_worlds),
+                "train_frames": len(split.train_ids),
+                "val_frames": len(split.val_ids),
+            },
+            "target": "weak labels",
+            "selection": "val weak-label mIoU" if split.val_ids else "last epoch (no validation worlds)",
+            "epochs": history,
+            "best": best,
+            "budget": {
+                "epochs": len(history),
+                "frames": len(split.train_ids),
+                "frames_seen": len(split.train_ids) * len(history),
+                "wall_s": wall_before + time.perf_counter() - t_start,
+                "threads": threads,
+                "processes": ctx.world,
+                "device": "cpu",
+            },
+            "parameters": sum(p.numel() for p in model.parameters()),
+        }
+        if ctx.active:
+            m["ddp"] = {"world_size": ctx.world, "backend": "gloo", "replica_max_abs_diff": replica_diff}
+        return m
+
+    for epoch in range(start_epoch, config.epochs):
+        t0 = time.perf_counter()
+        sampler.set_epoch(epoch)
+        train_set.set_epoch(epoch)
+        loader = DataLoader(train_set, batch_size=config.batch_size, sampler=sampler, num_workers=0)
+        net.train()
+        loss_sum, pix_sum = 0.0, 0.0
+        bar = None
+        if progress and lead:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}", file=sys.stderr, leave=False
+            )
+        for x, y in loader:
+            logits = net(x)
+            n_valid = (y != IGNORE).sum()
+            # sum / count rather than mean: a batch whose pixels are all ignored gives 0, not NaN
+            loss = F.cross_entropy(logits, y, ignore_index=IGNORE, reduction="sum") / n_valid.clamp(min=1)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            scheduler.step()
+            loss_sum += float(loss.detach()) * float(n_valid)
+            pix_sum += float(n_valid)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{float(loss):.4f}")
+        if bar is not None:
+            bar.close()
+        loss_sum, pix_sum = _all_sum([loss_sum, pix_sum], ctx)
+        train_loss = loss_sum / max(pix_sum, 1.0)
+
+        val_miou, val_iou = None, None
+        if len(val_set):
+            val_miou, val_iou = iou_from_confusion(_validate(model, val_set, ctx, config.batch_size))
+        record = {
+            "epoch": epoch + 1,
+            "train_loss": train_loss,
+            "val_miou": val_miou,
+            "val_iou": val_iou,
+            "lr": float(optimizer.param_groups[0]["lr"]),
+            "seconds": time.perf_counter() - t0,
+        }
+        history.append(record)
+        improved = best["val_miou"] is None or (val_miou is not None and val_miou > best["val_miou"])
+        if val_miou is None:
+            improved = True  # no validation: the latest epoch is the selection
+        if improved:
+            best = {"epoch": epoch + 1, "val_miou": val_miou}
+        if lead:
+            if improved:
+                save_checkpoint(
+                    out / "best.pt",
+                    model,
+                    extra={"epoch": epoch + 1, "val_miou": val_miou, "train_config": config.to_dict()},
+                )
+            train_state = {
+                "epoch": epoch,
+                "train_config": config.to_dict(),
+                "optimizer": optimizer.state_dict(),
+                "scheduler": scheduler.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "history": history,
+                "best": best,
+                "wall_s": wall_before + time.perf_counter() - t_start,
+            }
+            save_checkpoint(out / "last.pt", model, extra={"train_state": train_state})
+            _write_json(metrics(), out / "metrics.json")
+            _plot_curves(history, out / "curves.png")
+            msg = f"epoch {epoch + 1}/{config.epochs}: loss {train_loss:.4f}"
+            if val_miou is not None:
+                msg += f", val mIoU {val_miou:.4f}"
+            if progress:
+                print(msg, file=sys.stderr)
+        if on_epoch is not None:
+            on_epoch(record)
+
+    diff = _replica_diff(model, ctx) if ctx.active else None
+    result = metrics(diff)
+    if lead:
+        _write_json(result, out / "metrics.json")
+    return result
