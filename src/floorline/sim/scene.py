@@ -72,6 +72,8 @@ class SceneInfo:
     #: obstacle index -> (mocap body) rest position (world), restored when it appears
     appear_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
     primitives: list[Primitive] = field(default_factory=list)
+    #: geom id -> obstacle index (``World.obstacles``); -1 for walls, -2 for the floor
+    geom_obstacle: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def _quat_from_mat(R: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -293,6 +295,13 @@ def build_scene(world: World, rig: RigConfig, *, shadows: bool, seed: int = 0) -
         primitives=prims,
     )
     info.robot_mocap = int(model.body_mocapid[info.robot_body])
+    owner = np.full(model.ngeom, -1, dtype=np.int64)
+    owner[info.floor_geom] = -2
+    for k, p in enumerate(prims):
+        if p.source_index >= 0:
+            gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"ob{k}")
+            owner[gid] = p.source_index
+    info.geom_obstacle = owner
     for i in appear_bodies:
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"appear{i}")
         info.appear_mocap[i] = int(model.body_mocapid[bid])

@@ -217,18 +217,32 @@ class Simulator:
             self._scene_option.sitegroup[:] = 0
         return self._renderer
 
-    def render(self) -> Render:
-        """RGB and floor mask at the rig's image size and intrinsics (undistorted image)."""
-        r = self._ensure_renderer()
-        r.update_scene(self.data, camera=self._scene.camera, scene_option=self._scene_option)
-        rgb = r.render()
+    @property
+    def geom_obstacle(self) -> NDArray[np.int64]:
+        """Geom id -> obstacle index in ``world.obstacles`` (-1 walls, -2 the floor)."""
+        return self._scene.geom_obstacle
+
+    def _segment(self, r: mujoco.Renderer) -> NDArray[np.int32]:
         r.enable_segmentation_rendering()
         try:
             seg = r.render()
         finally:
             r.disable_segmentation_rendering()
-        floor = (seg[..., 0] == self._scene.floor_geom) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
-        return Render(rgb=rgb, floor=floor)
+        return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(np.int32)
+
+    def render(self) -> Render:
+        """RGB and floor mask at the rig's image size and intrinsics (undistorted image)."""
+        r = self._ensure_renderer()
+        r.update_scene(self.data, camera=self._scene.camera, scene_option=self._scene_option)
+        rgb = r.render()
+        ids = self._segment(r)
+        return Render(rgb=rgb, floor=ids == self._scene.floor_geom)
+
+    def render_geom_ids(self) -> NDArray[np.int32]:
+        """(H, W) geom id seen at each pixel (-1 = nothing); map to obstacles with :attr:`geom_obstacle`."""
+        r = self._ensure_renderer()
+        r.update_scene(self.data, camera=self._scene.camera, scene_option=self._scene_option)
+        return self._segment(r)
 
     def close(self) -> None:
         """Free the renderer (and its GL context). The simulator can still scan and step."""
