@@ -815,6 +815,13 @@ def _cached_map(path: Path) -> Any:
     return _cached_map_inner(str(path), mtime)
 
 
+def prior_map_of(world: World):
+    """The world's prior map as an ``OccupancyMap`` (cached), or None."""
+    if world.prior_map is None:
+        return None
+    return _cached_map(world.resolve(world.prior_map))
+
+
 def placement_problem(
     world: World, xy: Sequence[float], robot_radius: float = DEFAULT_ROBOT_RADIUS_M
 ) -> str | None:
