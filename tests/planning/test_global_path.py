@@ -166,9 +166,9 @@ def test_obstacles_added_for_replanning_change_the_route():
 # --- start / goal errors and snapping ---------------------------------------------------------
 def test_errors_for_off_map_in_wall_and_unreachable():
     grid = room_with_door(4.55, 0.9, 3.5).planning_grid()
-    with pytest.raises(OffMapError, match="start.*off the map"):
+    with pytest.raises(OffMapError, match=r"start.*off the map"):
         plan_global(grid, (-3.0, 1.0), (8.0, 5.0))
-    with pytest.raises(InWallError, match="goal.*inside a wall"):
+    with pytest.raises(InWallError, match=r"goal.*inside a wall"):
         plan_global(grid, (1.0, 1.0), (3.0, 3.5))
     closed = room_with_door(4.55, 0.0, 3.5).planning_grid()
     with pytest.raises(UnreachableGoalError) as exc:
