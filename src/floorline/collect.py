@@ -2,8 +2,9 @@
 
 Per world the robot runs a *wander* trajectory made of short drives:
 
-1. an **anchor**: a position sampled uniformly on the floor, accepted when its clearance (robot centre
-   to the nearest surface, 2D) is at least ``radius + margin``; the heading is chosen from a 360° lidar
+1. an **anchor**: a position sampled uniformly over the free space reachable from the world's start
+   (a 0.1 m grid of clearance queries, its 8-connected component around the start), accepted when its
+   clearance (robot centre to the nearest surface, 2D) is at least ``radius + margin``; the heading is chosen from a 360° lidar
    sweep at that spot (two 270° scans, yaw 0 and π): with probability ``1 - open_view_prob`` it points
    at a surface whose range is near a target drawn uniformly from ``target_range_m`` (plus a jitter
    within ±``heading_jitter_rad`` so the junction is not always centred), otherwise it is uniform.
@@ -11,11 +12,12 @@ Per world the robot runs a *wander* trajectory made of short drives:
    seen straight on and obliquely, and some views across open floor.
 2. from the anchor, up to ``max_drive_frames - 1`` **drives**: the robot moves with ``Simulator.step``
    at a random speed and yaw rate for a random distance, in small time steps; a step that brings the
-   clearance below ``radius + margin`` (or collides) is undone and ends the drive. One frame is taken at
+   clearance below ``radius + margin`` (or collides, or leaves less than ``lookahead_m`` of free
+   travel straight ahead) is undone and ends the drive. One frame is taken at
    the anchor and after each drive, so consecutive frames approach the same obstacle.
 
 Every frame's pose is collision-free with the margin. All random choices come from
-``numpy.random.default_rng([seed, world_index])`` and the simulator's seed ``seed * 1000 + world_index``,
+``numpy.random.default_rng([seed, world_index])`` and the simulator's seed :func:`sim_seed`,
 so the same seed gives the same frames. Frame stamps are seconds of driving since the start of the
 world's trajectory; a jump to a new anchor counts ``1 / camera.rate_hz`` (it is a teleport).
 
@@ -59,6 +61,8 @@ class WanderConfig:
         drive_m: distance range of one drive.
         dt_s: integration step of a drive.
         max_anchor_tries: rejection-sampling budget for a free anchor.
+        cell_m: grid cell of the reachable-free-space map anchors are drawn from.
+        lookahead_m: a drive also stops when the robot would touch something this far straight ahead.
     """
 
     margin_m: float = 0.1
@@ -69,6 +73,8 @@ class WanderConfig:
     drive_m: tuple[float, float] = (0.15, 0.6)
     dt_s: float = 0.05
     max_anchor_tries: int = 5000
+    cell_m: float = 0.1
+    lookahead_m: float = 0.35
 
 
 @dataclass(frozen=True)
@@ -93,6 +99,7 @@ class WanderTrajectory:
         self.min_clear = rig.robot.radius_m + config.margin_m
         self.clock = 0.0
         self._angles = np.asarray(rig.lidar.angles(), dtype=float)
+        self._cells: np.ndarray | None = None
 
     def __iter__(self) -> Iterator[PlannedPose]:
         while True:
@@ -106,12 +113,45 @@ class WanderTrajectory:
                 yield PlannedPose(tuple(float(v) for v in self.sim.pose()), self.clock)
 
     # -- anchors --
-    def _free_xy(self) -> tuple[float, float]:
+    def _free_cells(self) -> np.ndarray:
+        """Centres (K, 2) of the ``cell_m`` grid cells the robot can reach from the world's start.
+
+        A cell is free when its clearance is at least ``radius + margin``; reachable cells are the
+        8-connected free component of the start (or of the free cell nearest to it). Sampling only
+        these keeps anchors inside the building even where its outline is not the floor's rectangle.
+        """
+        from scipy import ndimage
+
         xmin, ymin, xmax, ymax = self.world.bounds()
-        for _ in range(self.cfg.max_anchor_tries):
-            xy = (float(self.rng.uniform(xmin, xmax)), float(self.rng.uniform(ymin, ymax)))
-            if self.sim.clearance(np.asarray(xy)) >= self.min_clear:
-                return xy
+        c = self.cfg.cell_m
+        xs = np.arange(xmin + c / 2, xmax, c)
+        ys = np.arange(ymin + c / 2, ymax, c)
+        gx, gy = np.meshgrid(xs, ys)
+        centres = np.column_stack([gx.ravel(), gy.ravel()])
+        free = (self.sim.clearance_many(centres) >= self.min_clear).reshape(gx.shape)
+        if not free.any():
+            raise InputError(
+                f"no free space with clearance >= {self.min_clear:.2f} m for the robot",
+                field=f"world {self.world.name}",
+            )
+        comp, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+        d2 = (gx - self.world.start[0]) ** 2 + (gy - self.world.start[1]) ** 2
+        d2[~free] = np.inf
+        seed_cell = np.unravel_index(int(np.argmin(d2)), free.shape)
+        reach = comp == comp[seed_cell]
+        return centres[reach.ravel()]
+
+    def _free_xy(self) -> tuple[float, float]:
+        if self._cells is None:
+            self._cells = self._free_cells()
+        c = self.cfg.cell_m
+        batch = 64
+        for _ in range(max(1, self.cfg.max_anchor_tries // batch)):
+            pick = self._cells[self.rng.integers(0, len(self._cells), batch)]
+            xy = pick + self.rng.uniform(-c / 2, c / 2, size=(batch, 2))
+            ok = np.flatnonzero(self.sim.clearance_many(xy) >= self.min_clear)
+            if ok.size:
+                return float(xy[ok[0], 0]), float(xy[ok[0], 1])
         raise InputError(
             f"no pose with clearance >= {self.min_clear:.2f} m found in {self.cfg.max_anchor_tries} tries",
             field=f"world {self.world.name}",
@@ -144,23 +184,35 @@ class WanderTrajectory:
         return (x, y, yaw)
 
     # -- drives --
+    def _blocked_ahead(self) -> bool:
+        """True when the robot would touch something within ``lookahead_m`` straight ahead: frames
+        taken closer than that to a wall show almost no floor."""
+        x, y, yaw = self.sim.pose()
+        ahead = np.array([x, y]) + self.cfg.lookahead_m * np.array([math.cos(yaw), math.sin(yaw)])
+        return self.sim.clearance(ahead) < self.rig.robot.radius_m
+
     def _drive(self) -> bool:
-        """One short drive; False if the first step already breaks the clearance (no new frame)."""
+        """One short drive; False when it was stopped before half the shortest drive (no new frame)."""
         robot = self.rig.robot
         dist = self.rng.uniform(*self.cfg.drive_m)
         v = self.rng.uniform(0.4, 1.0) * robot.max_speed_mps
         omega = self.rng.uniform(-0.5, 0.5) * robot.max_yaw_rate_rps
         n = max(1, math.ceil(dist / (v * self.cfg.dt_s)))
-        moved = False
+        start = self.sim.pose()[:2]
         for _ in range(n):
             before = tuple(float(c) for c in self.sim.pose())
             collided = self.sim.step(v, omega, self.cfg.dt_s)
-            if collided or self.sim.clearance() < self.min_clear:
+            if collided or self.sim.clearance() < self.min_clear or self._blocked_ahead():
                 self.sim.set_pose(before)
                 break
             self.clock += self.cfg.dt_s
-            moved = True
-        return moved
+        # A drive cut short after a few centimetres would give a near-duplicate frame.
+        return float(np.hypot(*(self.sim.pose()[:2] - start))) >= 0.5 * self.cfg.drive_m[0]
+
+
+def sim_seed(seed: int, world_index: int) -> int:
+    """The simulator's (lidar noise) seed for a world: distinct for every (seed, world index) pair."""
+    return int(np.random.SeedSequence([seed, world_index]).generate_state(1)[0])
 
 
 def parse_styles(style: str) -> list[str]:
@@ -229,6 +281,7 @@ def collect(
     wander: WanderConfig | None = None,
     meta: dict[str, Any] | None = None,
     simulator_factory: Callable[..., Any] | None = None,
+    save_worlds: bool = False,
 ) -> CollectResult:
     """Drive each world's wander trajectory and write ``frames_per_world`` labelled frames per world.
 
@@ -243,6 +296,8 @@ def collect(
         resume: continue an interrupted dataset (the same worlds, seed and settings are required).
         meta: extra ``meta.json`` entries (e.g. world seeds and sources).
         simulator_factory: ``(world, rig, seed) -> Simulator``; the MuJoCo simulator by default.
+        save_worlds: also write each world as ``worlds/NAME.yaml`` in the dataset (for generated
+            worlds, so that every frame can be replayed).
     """
     from tqdm import tqdm
 
@@ -279,13 +334,18 @@ def collect(
     per_world: dict[str, int] = {}
     bar = tqdm(total=total, initial=done, desc="collect", unit="frame", file=sys.stderr, disable=not progress)
     try:
+        if save_worlds:
+            from floorline.worlds.schema import save_world
+
+            for w in worlds:
+                save_world(w, Path(out) / "worlds" / f"{w.name}.yaml")
         for wi, world in enumerate(worlds):
             first = wi * frames_per_world
             per_world[world.name] = frames_per_world
             if first + frames_per_world <= done:
                 continue  # world complete in an earlier run
             rng = np.random.default_rng([seed, wi])
-            sim = simulator_factory(world, rig, seed=seed * 1000 + wi)
+            sim = simulator_factory(world, rig, seed=sim_seed(seed, wi))
             try:
                 traj = iter(WanderTrajectory(sim, world, rig, rng, wcfg))
                 for k in range(frames_per_world):
