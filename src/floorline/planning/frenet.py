@@ -50,14 +50,13 @@ def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndar
     hi = tt[np.minimum(k + 1, len(tt) - 1)]
     px, py = pts[:, 0], pts[:, 1]
 
-    def grad(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x, y, dx, dy, ddx, ddy = (ref.spline_x(t), ref.spline_y(t), ref.spline_x(t, 1),
-                                  ref.spline_y(t, 1), ref.spline_x(t, 2), ref.spline_y(t, 2))  # fmt: skip
-        ex, ey = x - px, y - py
+    def grad(t: np.ndarray, qx: np.ndarray, qy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y, dx, dy, ddx, ddy, _, _ = ref.derivatives_t(t)
+        ex, ey = x - qx, y - qy
         return ex * dx + ey * dy, dx * dx + dy * dy + ex * ddx + ey * ddy
 
-    f_lo, _ = grad(lo)
-    f_hi, _ = grad(hi)
+    f_lo, _ = grad(lo, px, py)
+    f_hi, _ = grad(hi, px, py)
     # Without a sign change the minimum sits on a bracket end (only happens at the line's ends, or
     # for points far outside the unique band).
     at_lo = f_lo >= 0.0
@@ -67,22 +66,18 @@ def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndar
     if np.any(active):
         a, b, ta = lo[active], hi[active], t[active]
         pxa, pya = px[active], py[active]
+        tol = 1e-13 * max(1.0, float(tt[-1]))
         for _ in range(iterations):
-            x, y = ref.spline_x(ta), ref.spline_y(ta)
-            dx, dy = ref.spline_x(ta, 1), ref.spline_y(ta, 1)
-            ddx, ddy = ref.spline_x(ta, 2), ref.spline_y(ta, 2)
-            ex, ey = x - pxa, y - pya
-            f = ex * dx + ey * dy
-            fp = dx * dx + dy * dy + ex * ddx + ey * ddy
+            f, fp = grad(ta, pxa, pya)
             a = np.where(f < 0.0, ta, a)
             b = np.where(f >= 0.0, ta, b)
             with np.errstate(divide="ignore", invalid="ignore"):
                 tn = ta - f / fp
             bad = ~(fp > 0.0) | ~(tn > a) | ~(tn < b)
             tn = np.where(bad, 0.5 * (a + b), tn)
-            step = np.abs(tn - ta)
+            done = np.abs(tn - ta) <= tol
             ta = tn
-            if np.all(step < 1e-14 * max(1.0, tt[-1])):
+            if np.all(done):
                 break
         t[active] = ta
     return t
@@ -94,7 +89,7 @@ def cartesian_to_frenet(ref: ReferenceLine, xy: np.ndarray) -> tuple[np.ndarray,
     if len(pts) == 0:
         return np.empty(0), np.empty(0)
     t = project(ref, pts)
-    x, y, dx, dy = ref.spline_x(t), ref.spline_y(t), ref.spline_x(t, 1), ref.spline_y(t, 1)
+    x, y, dx, dy, _, _, _, _ = ref.derivatives_t(t)
     norm = np.hypot(dx, dy)
     tx, ty = dx / norm, dy / norm
     ex, ey = pts[:, 0] - x, pts[:, 1] - y

@@ -47,6 +47,8 @@ class ReferenceLine:
     table_t: np.ndarray  # fine spline parameter samples
     table_s: np.ndarray  # arc length at those samples
     tree: cKDTree  # KD-tree over the spline at ``table_t`` (coarse nearest-point lookup)
+    knots: np.ndarray  # spline breakpoints (chord length of the waypoints)
+    coef: np.ndarray  # (2, 4, m) piecewise cubic coefficients of x and y, highest power first
 
     @classmethod
     def from_waypoints(cls, xy: np.ndarray, ds: float = 0.05, oversample: int = 5) -> ReferenceLine:
@@ -97,6 +99,8 @@ class ReferenceLine:
             table_t=tt,
             table_s=ss,
             tree=cKDTree(np.column_stack([sx(tt), sy(tt)])),
+            knots=np.asarray(sx.x, dtype=float),
+            coef=np.stack([np.asarray(sx.c, dtype=float), np.asarray(sy.c, dtype=float)]),
         )
         x, y, th, k, dk = line.evaluate(s)
         object.__setattr__(line, "x", x)
@@ -116,9 +120,27 @@ class ReferenceLine:
         return np.interp(t, self.table_t, self.table_s)
 
     def derivatives_t(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(x, y, x', y', x'', y'', x''', y''') of the spline at parameter ``t``."""
-        sx, sy = self.spline_x, self.spline_y
-        return (sx(t), sy(t), sx(t, 1), sy(t, 1), sx(t, 2), sy(t, 2), sx(t, 3), sy(t, 3))
+        """(x, y, x', y', x'', y'', x''', y''') of the spline at parameter ``t`` (clipped to the knots).
+
+        Horner evaluation on the spline's piecewise coefficients: one interval lookup for all eight
+        values, several times faster than eight ``CubicSpline.__call__`` on small arrays.
+        """
+        knots = self.knots
+        tc = np.clip(np.asarray(t, dtype=float), knots[0], knots[-1])
+        i = np.clip(np.searchsorted(knots, tc, side="right") - 1, 0, len(knots) - 2)
+        h = tc - knots[i]
+        a, b, c, d = self.coef[:, 0, i], self.coef[:, 1, i], self.coef[:, 2, i], self.coef[:, 3, i]
+        out = (
+            ((a * h + b) * h + c) * h + d,
+            (3.0 * a * h + 2.0 * b) * h + c,
+            6.0 * a * h + 2.0 * b,
+            6.0 * a,
+        )
+        x, y = out[0]
+        dx, dy = out[1]
+        ddx, ddy = out[2]
+        d3x, d3y = out[3]
+        return x, y, dx, dy, ddx, ddy, d3x, d3y
 
     def _geometry_t(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
         x, y, dx, dy, ddx, ddy, d3x, d3y = self.derivatives_t(t)

@@ -1,0 +1,363 @@
+# ruff: noqa: E741  (``l`` is the Frenet lateral offset, the paper's name)
+"""One local planning cycle (DESIGN §5.5): Frenet state → DP rough path → bounds → piecewise-jerk QP.
+
+``LocalPlanner(reference_line, config).plan(pose, obstacle_points_xy)`` returns a :class:`LocalPlan`
+in the world frame (REP 103, metres, radians). The planner keeps state between cycles:
+
+- **Stitching.** If the robot is within ``stitch_distance`` (lateral) and ``stitch_heading`` of the
+  previous plan at its current ``s``, the new plan starts from the previous plan's (l, l′, l″) there
+  (status ``stitched``), so consecutive plans are continuous even when obstacle points flicker;
+  otherwise it starts from the robot's measured Frenet state (status ``ok``).
+- **Dynamic weight** (paper Sec. IV-C): ``w_l`` grows up to ``dynamic_gain ×`` when the robot is far
+  from the reference line *and* the obstacles are far from it (the clearance along the reference
+  itself), so the path returns to the reference sooner. The factor is quantised to steps of 0.25 so
+  the QP's ``P`` is refactorised only when the factor actually changes.
+- **Fallbacks.** No feasible DP chain → ``blocked`` (the path runs up to the blockage when the QP still
+  solves, else only the robot's position) and ``blocked_cycles`` counts consecutive blocked cycles,
+  which the navigator uses to trigger a global replan. A QP that fails, or a solution that comes within
+  ``radius`` of an obstacle point (checked densely in the world frame), keeps the previous plan while
+  it is still collision-free (``fallback_previous``), else returns ``stop``.
+- **Bad perception never raises.** Non-finite obstacle rows are dropped; an array that is not (N, 2)
+  or a non-finite pose gives ``stop``.
+
+Beyond the end of the reference line (the goal) the line continues straight; those stations ignore
+obstacles (nothing is driven there: the returned path is cut at the goal) so a wall just behind the
+goal does not block the approach.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from floorline.planning.bounds import lateral_bounds
+from floorline.planning.frenet import frenet_to_cartesian, frenet_to_states, states_to_frenet
+from floorline.planning.piecewise_jerk import (
+    SOLVED,
+    SOLVED_INACCURATE,
+    PathLimits,
+    PathWeights,
+    PiecewiseJerkPathQP,
+)
+from floorline.planning.reference_line import ReferenceLine
+from floorline.planning.rough_path import (
+    RoughPathConfig,
+    lateral_grid,
+    lateral_samples,
+    obstacle_tree,
+    rough_path,
+)
+
+STATUSES = ("ok", "stitched", "fallback_previous", "blocked", "stop")
+
+
+@dataclass(frozen=True)
+class LocalPlannerConfig:
+    """Local planner parameters (SI units).
+
+    ``horizon``/``ds``: planning length and station step [m]. ``radius``: robot radius [m];
+    ``buffer``: extra clearance the bounds keep [m]. ``lateral_step``, ``corridor_half_width``: DP
+    lateral grid step and half-range, also the cap on the bounds [m]. ``d0``, ``w1..w3``, ``max_step``:
+    the paper's Eq. 8 (see :mod:`rough_path`). ``weights``/``limits``: the QP. ``dynamic_gain``,
+    ``deviation_full`` [m], ``obstacle_far`` [m]: the dynamic ``w_l``. ``stitch_distance`` [m],
+    ``stitch_heading`` [rad]: stitching thresholds. ``latency_s``: the plan starts at
+    ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it).
+    """
+
+    horizon: float = 10.0
+    ds: float = 0.2
+    radius: float = 0.25
+    buffer: float = 0.1
+    lateral_step: float = 0.05
+    corridor_half_width: float = 2.0
+    d0: float = 1.0
+    w1: float = 1.0
+    w2: float = 4.0
+    w3: float = 2.0
+    max_step: float = 0.3
+    weights: PathWeights = field(default_factory=PathWeights)
+    limits: PathLimits = field(default_factory=PathLimits)
+    dynamic_gain: float = 4.0
+    deviation_full: float = 0.5
+    obstacle_far: float = 1.0
+    stitch_distance: float = 0.15
+    stitch_heading: float = 0.3
+    latency_s: float = 0.0
+    collision_substeps: int = 4
+
+    @property
+    def stations(self) -> int:
+        return round(self.horizon / self.ds) + 1
+
+    def rough_config(self) -> RoughPathConfig:
+        return RoughPathConfig(
+            ds=self.ds,
+            dl=self.lateral_step,
+            l_max=self.corridor_half_width,
+            radius=self.radius,
+            d0=self.d0,
+            w1=self.w1,
+            w2=self.w2,
+            w3=self.w3,
+            max_step=self.max_step,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class LocalPlan:
+    """One cycle's result (world frame).
+
+    ``xy`` (M, 2) [m], ``theta`` [rad], ``kappa`` [1/m], ``s``, ``l`` [m], ``dl``, ``ddl``: the path
+    (cut at the goal; the robot's position alone for ``stop``). ``stations`` (n,) with ``rough_l`` and
+    ``bounds`` ``(l_min, l_max)`` over the full horizon; ``rough`` is ``(stations, rough_l)``.
+    ``timings`` ms: rough_path, bounds, qp, total. ``qp_iterations`` (0 when the QP did not run),
+    ``blocked_cycles`` consecutive blocked cycles including this one, ``w_l`` the weight used.
+    """
+
+    status: str
+    xy: np.ndarray
+    theta: np.ndarray
+    kappa: np.ndarray
+    s: np.ndarray
+    l: np.ndarray
+    dl: np.ndarray
+    ddl: np.ndarray
+    rough: tuple[np.ndarray, np.ndarray]
+    bounds: tuple[np.ndarray, np.ndarray]
+    timings: dict[str, float]
+    qp_iterations: int
+    blocked_cycles: int = 0
+    w_l: float = 0.0
+    message: str = ""
+
+    @property
+    def drivable(self) -> bool:
+        """True when the path can be followed (ok, stitched, fallback_previous)."""
+        return self.status in ("ok", "stitched", "fallback_previous")
+
+
+def _empty() -> np.ndarray:
+    return np.empty(0)
+
+
+class LocalPlanner:
+    """Plans ``config.horizon`` metres ahead along ``reference_line`` every cycle (see module doc)."""
+
+    def __init__(self, reference_line: ReferenceLine, config: LocalPlannerConfig | None = None) -> None:
+        self.ref = reference_line
+        self.config = config or LocalPlannerConfig()
+        c = self.config
+        self.n = c.stations
+        self.qp = PiecewiseJerkPathQP(self.n, c.ds, c.weights, c.limits)
+        self._rough_cfg = c.rough_config()
+        self._l_samples = lateral_samples(self._rough_cfg)
+        self._ref_col = int(np.argmin(np.abs(self._l_samples)))
+        self.blocked_cycles = 0
+        self.previous: LocalPlan | None = None
+        # Full-horizon Frenet solution of the last successful QP: (stations, l, dl, ddl).
+        self._prev_solution: tuple[np.ndarray, ...] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous plan (after a global replan or a teleport)."""
+        self.previous = None
+        self._prev_solution = None
+        self.blocked_cycles = 0
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _stop(self, pose_xy: np.ndarray, t0: float, timings: dict[str, float], message: str,
+              rough=None, bounds=None, status: str = "stop", iters: int = 0) -> LocalPlan:  # fmt: skip
+        timings = {"rough_path": 0.0, "bounds": 0.0, "qp": 0.0, **timings}
+        timings["total"] = 1e3 * (time.perf_counter() - t0)
+        xy = np.asarray(pose_xy, dtype=float).reshape(1, 2)
+        return LocalPlan(
+            status=status,
+            xy=xy,
+            theta=_empty(),
+            kappa=_empty(),
+            s=_empty(),
+            l=_empty(),
+            dl=_empty(),
+            ddl=_empty(),
+            rough=rough if rough is not None else (_empty(), _empty()),
+            bounds=bounds if bounds is not None else (_empty(), _empty()),
+            timings=timings,
+            qp_iterations=iters,
+            blocked_cycles=self.blocked_cycles,
+            w_l=0.0,
+            message=message,
+        )
+
+    def _min_clearance(self, s: np.ndarray, l: np.ndarray, tree: cKDTree | None) -> float:
+        """Smallest world-frame distance from the path (densified in s) to an obstacle point [m]."""
+        if tree is None or len(s) < 1:
+            return float("inf")
+        k = max(1, self.config.collision_substeps)
+        if len(s) > 1:
+            u = np.linspace(0.0, len(s) - 1, (len(s) - 1) * k + 1)
+            ss = np.interp(u, np.arange(len(s)), s)
+            ll = np.interp(u, np.arange(len(s)), l)
+        else:
+            ss, ll = s, l
+        d, _ = tree.query(frenet_to_cartesian(self.ref, ss, ll))
+        return float(np.min(d))
+
+    def _previous_still_free(self, s_robot: float, tree: cKDTree | None) -> bool:
+        p = self.previous
+        if p is None or len(p.s) < 2:
+            return False
+        ahead = p.s >= s_robot - self.config.ds
+        if ahead.sum() < 2:
+            return False
+        return self._min_clearance(p.s[ahead], p.l[ahead], tree) >= self.config.radius
+
+    def _dynamic_w_l(self, l_robot: float, clearance_ref: float) -> float:
+        c = self.config
+        far_robot = np.clip(abs(l_robot) / c.deviation_full, 0.0, 1.0)
+        obst = clearance_ref - c.radius
+        far_obst = 1.0 if not np.isfinite(obst) else float(np.clip(obst / c.obstacle_far, 0.0, 1.0))
+        factor = 1.0 + (c.dynamic_gain - 1.0) * far_robot * far_obst
+        factor = np.round(factor * 4.0) / 4.0
+        return float(c.weights.l * factor)
+
+    # -- the cycle -----------------------------------------------------------------------------
+    def plan(self, pose: np.ndarray, obstacle_points_xy: np.ndarray | None, v: float = 0.0) -> LocalPlan:
+        """Plan from ``pose`` = (x, y, yaw) [m, m, rad] around ``obstacle_points_xy`` (N, 2) world [m]
+        at speed ``v`` [m/s] (only used for ``latency_s``)."""
+        t0 = time.perf_counter()
+        c = self.config
+        pose = np.asarray(pose, dtype=float).reshape(-1)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            xy0 = pose[:2] if pose.size >= 2 else np.full(2, np.nan)
+            return self._stop(xy0, t0, {}, f"pose must be 3 finite numbers, got {pose.tolist()}")
+        try:
+            pts = np.asarray(obstacle_points_xy if obstacle_points_xy is not None else [], dtype=float)
+            pts = pts.reshape(-1, 2) if pts.size else np.empty((0, 2))
+            if pts.ndim != 2 or pts.shape[1] != 2:
+                raise ValueError(pts.shape)
+        except (ValueError, TypeError) as exc:
+            return self._stop(pose[:2], t0, {}, f"obstacle points are not (N, 2): {exc}")
+        tree = obstacle_tree(pts)
+
+        # Robot state in the Frenet frame; clip l′, l″ to the limits (a robot facing sideways has
+        # |l′| → ∞) so the QP's initial state stays meaningful.
+        s_r, l_r, dl_r, ddl_r = (float(a[0]) for a in states_to_frenet(
+            self.ref, pose[None, :2], np.array([pose[2]]), np.zeros(1)))  # fmt: skip
+        if not np.isfinite(dl_r):
+            dl_r = np.sign(dl_r) * c.limits.dl if np.isfinite(np.sign(dl_r)) else 0.0
+        dl_r = float(np.clip(dl_r, -c.limits.dl, c.limits.dl))
+        ddl_r = float(np.clip(ddl_r, -c.limits.ddl, c.limits.ddl)) if np.isfinite(ddl_r) else 0.0
+        s0 = s_r + max(float(v), 0.0) * c.latency_s if np.isfinite(v) else s_r
+
+        init = (l_r, dl_r, 0.0)
+        status_ok = "ok"
+        if self._prev_solution is not None:
+            ps, pl, pdl, pddl = self._prev_solution
+            if ps[0] - 1e-9 <= s0 <= ps[-1]:
+                l_p = float(np.interp(s0, ps, pl))
+                dl_p = float(np.interp(s0, ps, pdl))
+                dth = abs(np.arctan(dl_r) - np.arctan(dl_p))
+                if abs(l_r - l_p) <= c.stitch_distance and dth <= c.stitch_heading:
+                    init = (l_p, dl_p, float(np.interp(s0, ps, pddl)))
+                    status_ok = "stitched"
+
+        # Rough path.
+        t1 = time.perf_counter()
+        stations = s0 + np.arange(self.n) * c.ds
+        grid = lateral_grid(
+            self.ref,
+            stations,
+            self._l_samples,
+            tree,
+            max_range=max(c.d0, c.radius + c.buffer) + c.lateral_step,
+            free_beyond_s=self.ref.length + c.radius,
+        )
+        rough = rough_path(grid, init[0], self._rough_cfg)
+        t2 = time.perf_counter()
+        bnds = lateral_bounds(grid, rough, c.radius, c.buffer, c.corridor_half_width)
+        t3 = time.perf_counter()
+        rough_t = (stations, rough.l)
+        bounds_t = (bnds.l_min, bnds.l_max)
+        timings = {"rough_path": 1e3 * (t2 - t1), "bounds": 1e3 * (t3 - t2)}
+        blocked = not rough.ok
+        self.blocked_cycles = self.blocked_cycles + 1 if blocked else 0
+
+        # QP, warm-started from the previous solution moved to the new stations.
+        w_l = self._dynamic_w_l(l_r, float(np.min(grid.clearance[:, self._ref_col])))
+        warm = None
+        if self._prev_solution is not None:
+            ps, pl, pdl, pddl = self._prev_solution
+            warm = np.concatenate([np.interp(stations, ps, a) for a in (pl, pdl, pddl)])
+        res = self.qp.solve(bounds_t, init, w_l=w_l, warm_x=warm)
+        t4 = time.perf_counter()
+        timings["qp"] = 1e3 * (t4 - t3)
+        solved = res.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res.l))
+
+        # Output cut: at the goal, and before the blockage when blocked.
+        keep = stations <= self.ref.length + 1e-9
+        if blocked:
+            keep &= np.arange(self.n) < rough.reached
+        keep[: min(2, self.n)] = True
+        message = ""
+        if solved:
+            clear = self._min_clearance(stations[keep], res.l[keep], tree)
+            if clear < c.radius:
+                solved = False
+                message = f"QP path within {clear:.3f} m of an obstacle point (radius {c.radius} m)"
+        else:
+            message = f"QP {res.status}"
+
+        if solved:
+            self._prev_solution = (stations, res.l, res.dl, res.ddl)
+            x, y, th, k = frenet_to_states(self.ref, stations[keep], res.l[keep], res.dl[keep],
+                                           res.ddl[keep])  # fmt: skip
+            timings["total"] = 1e3 * (time.perf_counter() - t0)
+            plan = LocalPlan(
+                status="blocked" if blocked else status_ok,
+                xy=np.column_stack([x, y]),
+                theta=th,
+                kappa=k,
+                s=stations[keep],
+                l=res.l[keep],
+                dl=res.dl[keep],
+                ddl=res.ddl[keep],
+                rough=rough_t,
+                bounds=bounds_t,
+                timings=timings,
+                qp_iterations=res.iterations,
+                blocked_cycles=self.blocked_cycles,
+                w_l=w_l,
+                message="no feasible rough path over the horizon" if blocked else "",
+            )
+            if not blocked:
+                self.previous = plan
+            return plan
+
+        if blocked:
+            return self._stop(pose[:2], t0, timings, "no feasible rough path; " + message,
+                              rough_t, bounds_t, status="blocked", iters=res.iterations)  # fmt: skip
+        if self._previous_still_free(s_r, tree):
+            p = self.previous
+            timings["total"] = 1e3 * (time.perf_counter() - t0)
+            return LocalPlan(
+                status="fallback_previous",
+                xy=p.xy,
+                theta=p.theta,
+                kappa=p.kappa,
+                s=p.s,
+                l=p.l,
+                dl=p.dl,
+                ddl=p.ddl,
+                rough=rough_t,
+                bounds=bounds_t,
+                timings=timings,
+                qp_iterations=res.iterations,
+                blocked_cycles=self.blocked_cycles,
+                w_l=w_l,
+                message=message,
+            )
+        self.previous = None
+        self._prev_solution = None
+        return self._stop(pose[:2], t0, timings, message, rough_t, bounds_t, iters=res.iterations)
