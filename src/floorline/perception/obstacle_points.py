@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from floorline.errors import InputError
-from floorline.geometry.camera import PinholeCamera, backproject_to_floor
+from floorline.geometry.camera import PinholeCamera, backproject_to_floor, horizon_row
 from floorline.geometry.transforms import pose2d_to_T
 from floorline.rig import RigConfig
 
@@ -62,16 +62,14 @@ class FrameObstacles:
         return self.end_xy[self.is_obstacle]
 
 
-def key_pixel_rows(mask: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Per column, the row of the key obstacle pixel and whether the column has one.
-
-    Delegates to ``floorline.segmentation.boundary.key_obstacle_pixels`` (torch-free); accepts its
-    ``(rows, has_obstacle)`` or ``(cols, rows, has_obstacle)`` form.
-    """
+def key_pixel_rows(
+    mask: ArrayLike, horizon_row: float | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Per column, the key obstacle pixel's row (or, without one, the topmost visible floor row, −1 when
+    the column sees no floor) and whether the column has an obstacle: ``segmentation.boundary``'s scan."""
     from floorline.segmentation.boundary import key_obstacle_pixels
 
-    out = key_obstacle_pixels(np.asarray(mask))
-    rows, has = out[-2], out[-1]
+    rows, has = key_obstacle_pixels(np.asarray(mask), horizon_row=horizon_row)
     return np.asarray(rows, dtype=float), np.asarray(has, dtype=bool)
 
 
@@ -108,11 +106,13 @@ def frame_obstacles(
     if undistort is None:
         undistort = camera.has_distortion
 
-    rows, has = key_pixel_rows(m)
+    rows, has = key_pixel_rows(m, horizon_row(camera, rig.camera.tilt_rad))
     cols = np.arange(0, w, int(column_step))
     rows, has = rows[cols], has[cols]
-    # Junction below the key pixel; a free run to the top ends at the image's top edge.
-    v = np.where(has, rows + 0.5, -0.5)
+    sees_floor = has | (rows >= 0)
+    # Obstacle: the junction below the key pixel. Free: the top edge of the topmost visible floor row
+    # (at or above the horizon it back-projects to nothing and the ray runs to the trusted range).
+    v = np.where(has, rows + 0.5, np.maximum(rows, 0.0) - 0.5)
     uv = np.column_stack([cols.astype(float), v])
 
     T_map_optical = pose2d_to_T(pose) @ rig.camera.T_base_optical()
@@ -140,6 +140,10 @@ def frame_obstacles(
     pts_b, valid_b = backproject_to_floor(camera, T_map_optical, uv_bottom, undistort=undistort)
     near = np.where(valid_b, np.hypot(pts_b[:, 0] - origin[0], pts_b[:, 1] - origin[1]), np.inf)
     near = np.minimum(near, dist)
+    # A column that sees no floor at all (its view is above the horizon) clears nothing.
+    near = np.where(sees_floor, near, np.inf)
+    dist = np.where(sees_floor, dist, 0.0)
+    end_xy[~sees_floor] = camera_xy
     return FrameObstacles(
         camera_xy=camera_xy,
         end_xy=end_xy,
