@@ -1,0 +1,106 @@
+"""LQR tracking in a kinematic unicycle simulation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from control_sim import arc_path, run, straight_path
+from scipy.linalg import solve_discrete_are
+
+from floorline.control import LQRConfig, LQRController, SpeedLimits, TrackPath
+from floorline.errors import InputError
+
+
+def _lateral(path: TrackPath, pose) -> float:
+    return path.nearest(pose[:2]).lateral
+
+
+@pytest.mark.parametrize("start", [(0.0, 0.5, 0.0), (0.0, -0.4, 0.6), (0.5, 0.3, -0.8)])
+def test_converges_onto_straight_path(start):
+    path = straight_path()
+    ctl = LQRController()
+    poses, cmds = run(ctl, path, start)
+    assert abs(_lateral(path, poses[-1])) < 0.02
+    assert abs(poses[-1][2]) < 0.05
+    assert poses[-1][0] > 9.5  # reached the end and stopped there
+    lim = ctl.config.limits
+    assert np.all(cmds[:, 0] >= 0) and np.all(cmds[:, 0] <= lim.max_speed_mps + 1e-12)
+    assert np.all(np.abs(cmds[:, 1]) <= lim.max_yaw_rate_rps + 1e-12)
+    # settled long before the end
+    half = poses[len(poses) // 2 :]
+    assert max(abs(_lateral(path, p)) for p in half) < 0.02
+
+
+@pytest.mark.parametrize(("radius", "offset"), [(1.5, 0.3), (3.0, -0.4), (0.8, 0.15)])
+def test_converges_onto_circle(radius, offset):
+    path = arc_path(radius)
+    ctl = LQRController()
+    poses, cmds = run(ctl, path, (0.0, offset, 0.0))
+    assert abs(_lateral(path, poses[-1])) < 0.02
+    last_half = poses[len(poses) // 2 :]
+    assert max(abs(_lateral(path, p)) for p in last_half) < 0.02
+    # the bend limits the speed: v²κ ≤ a_lat and v·κ ≤ yaw-rate limit
+    lim = ctl.config.limits
+    assert np.all(cmds[:, 0] ** 2 / radius <= lim.max_lat_accel_mps2 + 1e-9)
+    assert np.all(np.abs(cmds[:, 1]) <= lim.max_yaw_rate_rps + 1e-12)
+
+
+def test_gain_solves_the_riccati_equation():
+    cfg = LQRConfig()
+    k_l, k_h = LQRController(cfg).gains(0.4)
+    v, dt = 0.4, cfg.dt
+    A = np.array([[1, v * dt], [0, 1]])
+    B = np.array([[v * dt * dt / 2], [dt]])
+    Q, R = np.diag([cfg.q_lateral, cfg.q_heading]), np.array([[cfg.r_yaw_rate]])
+    # independent solve: iterate the Riccati recursion to its fixed point
+    P = Q.copy()
+    for _ in range(20000):
+        P = Q + A.T @ P @ A - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    assert np.allclose([k_l, k_h], K.ravel(), rtol=1e-6)
+    assert np.allclose(P, solve_discrete_are(A, B, Q, R), rtol=1e-6)
+    # closed loop stable
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ K))) < 1.0
+    assert k_l > 0 and k_h > 0  # left of the path -> turn right
+
+
+def test_speed_limits_clearance_and_goal():
+    path = straight_path()
+    ctl = LQRController()
+    v, _ = ctl.command((1.0, 0.0, 0.0), path)
+    assert v == pytest.approx(0.5)
+    v_close, _ = ctl.command((1.0, 0.0, 0.0), path, clearance_m=0.3)
+    v_stop, w_stop = ctl.command((1.0, 0.0, 0.0), path, clearance_m=0.2)
+    assert 0 < v_close < 0.5 and v_stop == 0.0 and w_stop == 0.0
+    v_goal, _ = ctl.command((1.0, 0.0, 0.0), path, dist_to_goal_m=0.1)
+    assert v_goal <= math.sqrt(2 * 0.5 * 0.1) + 1e-12 and v_goal <= 0.1 + 1e-12
+    # facing away from the path: turn on the spot
+    v_back, w_back = LQRController().command((1.0, 0.0, 2.5), path)
+    assert v_back == 0.0 and w_back < 0
+
+
+def test_curvature_feed_forward_on_path():
+    """On the circle with zero error the command is the pure feed-forward v·κ."""
+    path = arc_path(2.0)
+    ctl = LQRController(LQRConfig(limits=SpeedLimits(max_lat_accel_mps2=10.0)))
+    v, w = ctl.command((path.x[100], path.y[100], path.theta[100]), path)
+    assert w == pytest.approx(v / 2.0, abs=1e-3)
+
+
+def test_bad_config_and_path():
+    with pytest.raises(InputError):
+        LQRConfig(dt=0.0)
+    with pytest.raises(InputError):
+        TrackPath(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    with pytest.raises(InputError, match="s must increase"):
+        TrackPath(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.array([0.0, 1.0, 1.0]))
+
+
+def test_track_path_from_xy_estimates_heading_and_curvature():
+    phi = np.linspace(0, 2.0, 400)
+    p = TrackPath.from_xy(np.column_stack([2 * np.sin(phi), 2 * (1 - np.cos(phi))]))
+    assert np.allclose(p.kappa[5:-5], 0.5, atol=1e-3)
+    assert np.allclose(p.theta, phi, atol=1e-3)
+    assert p.length == pytest.approx(4.0, rel=1e-4)
