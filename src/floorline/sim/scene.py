@@ -208,6 +208,9 @@ def build_scene(world: World, rig: RigConfig, *, shadows: bool, seed: int = 0) -
     spec.visual.map.znear = _NEAR_M / extent
     spec.visual.map.zfar = max(4.0 * extent, 60.0) / extent
     spec.visual.map.shadowclip = 1.5
+    # A 2048² shadow map instead of MuJoCo's 4096²: under OSMesa the shadow pass dominated the frame
+    # (measured on an office world, loaded 2-core machine: 120 ms -> 46 ms per RGB frame).
+    spec.visual.quality.shadowsize = 2048
 
     tex = _Textures(spec, seed)
 

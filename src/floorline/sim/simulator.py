@@ -51,7 +51,8 @@ class Simulator:
         self.world = world
         self.rig = rig
         self.shadows = bool(world.lighting.shadows if shadows is None else shadows)
-        self._scene = build_scene(world, rig, shadows=self.shadows, seed=seed)
+        # Textures depend on the world alone (seed 0), not on the noise seed of this run.
+        self._scene = build_scene(world, rig, shadows=self.shadows, seed=0)
         self.model = self._scene.model
         self.data = mujoco.MjData(self.model)
         self._rng = np.random.default_rng(seed)
