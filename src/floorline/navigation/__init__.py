@@ -1,0 +1,1 @@
+"""The closed loop: perception modes and the navigator (DESIGN §5.6)."""

@@ -1,0 +1,307 @@
+"""The closed loop (DESIGN §5.6): perception → occupancy → local plan → control → simulator.
+
+Rates: perception and a planning cycle at the camera rate (``rig.camera.rate_hz``), control at
+``control_hz`` in between. The robot's pose comes from the simulator, optionally with Gaussian noise
+(``pose_noise``), as a localisation module would deliver it; ground truth is read for the outcome only
+(collision, clearance, success) and by the ``oracle`` perception.
+
+The global reference is A* on the 1 m prior map (walls only), mean-filtered and splined. When the
+local planner reports the way blocked for ``replan_after_blocked`` consecutive cycles, the prior map
+plus the credible obstacles is re-planned (as Nav2 users expect), and the robot takes the other way.
+The loop never crashes on perception: dropped or black frames, all-inf scans and infeasible plans are
+recorded as events and the robot keeps the previous plan or stops.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from floorline.control.lqr import LQRController
+from floorline.control.path import TrackPath
+from floorline.geometry.transforms import wrap_angle
+from floorline.mapping.occupancy import OccupancyConfig, OccupancyGrid
+from floorline.mapping.prior_map import PriorMap
+from floorline.navigation.errors import NavigationError
+from floorline.navigation.perception import Observation, Perception
+from floorline.planning.errors import PlanningError
+from floorline.planning.global_path import plan_global
+from floorline.planning.local_planner import LocalPlan, LocalPlanner, LocalPlannerConfig
+from floorline.planning.reference_line import ReferenceLine
+from floorline.rig import RigConfig
+from floorline.worlds.schema import World
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    """Loop settings.
+
+    Attributes:
+        max_time_s: episode time limit (s of simulated time).
+        control_hz: control rate (Hz); perception and planning run at the camera rate.
+        goal_tolerance_m: success radius around the goal (m).
+        pose_noise: 1-σ noise of the believed pose (m, m, rad).
+        replan_after_blocked: consecutive blocked cycles that trigger a global replan.
+        local_window_m: credible obstacles farther than this from the robot are not given to the planner.
+        prior_walls_in_planner: give the prior map's wall points to the local planner too (the floor
+            plan is known; perception then only has to find what the plan lacks).
+        record_every: keep every k-th camera frame for the report (0: none).
+    """
+
+    max_time_s: float = 120.0
+    control_hz: float = 20.0
+    goal_tolerance_m: float = 0.3
+    pose_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    replan_after_blocked: int = 4
+    local_window_m: float = 6.0
+    prior_walls_in_planner: bool = True
+    record_every: int = 0
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+    planner: LocalPlannerConfig | None = None
+
+
+@dataclass
+class RecordedFrame:
+    """A camera frame kept for the report."""
+
+    t: float
+    pose: NDArray[np.float64]
+    rgb: NDArray[np.uint8] | None
+    mask: NDArray[np.uint8] | None
+    obstacle_xy: NDArray[np.float64]
+    plan_xy: NDArray[np.float64]
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome and measurements of one episode (field names follow DESIGN §7's ``navigate`` JSON)."""
+
+    success: bool
+    collision: bool
+    timeout: bool
+    time_s: float
+    path_length_m: float
+    shortest_path_m: float
+    spl: float
+    min_clearance_m: float
+    frames: int
+    perception_ms: list[float]
+    planning_ms: list[float]
+    trajectory: NDArray[np.float64]
+    reference_xy: NDArray[np.float64]
+    astar_xy: NDArray[np.float64]
+    replans: int
+    events: list[str]
+    occupancy: OccupancyGrid
+    recorded: list[RecordedFrame]
+    plan_statuses: dict[str, int]
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (DESIGN §7 ``navigate``)."""
+
+        def stats(v: list[float]) -> dict[str, float | None]:
+            if not v:
+                return {"median": None, "p95": None}
+            a = np.asarray(v)
+            return {"median": round(float(np.median(a)), 3), "p95": round(float(np.percentile(a, 95)), 3)}
+
+        return {
+            "success": self.success,
+            "collision": self.collision,
+            "timeout": self.timeout,
+            "time_s": round(self.time_s, 3),
+            "path_length_m": round(self.path_length_m, 3),
+            "shortest_path_m": round(self.shortest_path_m, 3),
+            "spl": round(self.spl, 4),
+            "min_clearance_m": round(self.min_clearance_m, 4),
+            "frames": self.frames,
+            "perception_ms": stats(self.perception_ms),
+            "planning_ms": stats(self.planning_ms),
+            "replans": self.replans,
+            "plan_statuses": self.plan_statuses,
+            "events": self.events[:50],
+        }
+
+
+class Navigator:
+    """Runs one episode of ``perception`` in ``sim`` from the world's start to its goal."""
+
+    def __init__(
+        self, world: World, rig: RigConfig, perception: Perception, config: NavigatorConfig | None = None, seed: int = 0
+    ) -> None:
+        self.world = world
+        self.rig = rig
+        self.perception = perception
+        self.config = config or NavigatorConfig()
+        self._rng = np.random.default_rng(seed)
+        self.prior = PriorMap.from_world(world)
+        self.grid = self.prior.planning_grid(resolution=1.0, inflate_m=rig.robot.radius_m)
+        self.goal = np.asarray(world.goal, dtype=float)
+        self.occupancy = OccupancyGrid.from_bounds(_padded_bounds(world), self.config.occupancy)
+        self._wall_points = self.prior.wall_points(spacing_m=0.1)
+        self.controller = LQRController()
+        self.replans = 0
+        self._set_reference(self.prior.planning_grid(resolution=1.0, inflate_m=rig.robot.radius_m), np.asarray(world.start[:2]))
+
+    # --- global reference -------------------------------------------------------------------------
+    def _set_reference(self, grid: Any, start_xy: NDArray[np.float64]) -> None:
+        try:
+            gp = plan_global(grid, start_xy, self.goal)
+        except PlanningError as exc:
+            raise NavigationError(f"no global path: {exc}") from exc
+        self.astar_xy = gp.astar_xy
+        self.reference = ReferenceLine.from_waypoints(gp.smoothed_xy)
+        cfg = self.config.planner or LocalPlannerConfig(radius_m=self.rig.robot.radius_m)
+        self.planner = LocalPlanner(self.reference, cfg)
+
+    def _replan(self, pose: NDArray[np.float64], obstacles: NDArray[np.float64]) -> bool:
+        """Global replan on the prior map plus credible obstacles; False if none exists (keep the old one)."""
+        grid = self.prior.planning_grid(resolution=1.0, inflate_m=self.rig.robot.radius_m, extra_obstacles=obstacles)
+        try:
+            self._set_reference(grid, pose[:2])
+        except NavigationError:
+            return False
+        self.replans += 1
+        return True
+
+    # --- the loop ---------------------------------------------------------------------------------
+    def believed_pose(self, true_pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        noise = np.asarray(self.config.pose_noise, dtype=float)
+        if not noise.any():
+            return true_pose.copy()
+        p = true_pose + self._rng.normal(0.0, 1.0, 3) * noise
+        p[2] = wrap_angle(p[2])
+        return p
+
+    def planner_obstacles(self, pose: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Credible obstacle points (and the prior map's walls) near the robot, (N, 2) map frame."""
+        pts = self.occupancy.credible_points()
+        if self.config.prior_walls_in_planner and len(self._wall_points):
+            pts = np.vstack([pts, self._wall_points]) if len(pts) else self._wall_points
+        if len(pts) == 0:
+            return pts.reshape(0, 2)
+        near = np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) <= self.config.local_window_m
+        return pts[near]
+
+    def run(self, sim: Any, shortest_path_m: float | None = None) -> EpisodeResult:
+        """Drive until success, collision or the time limit. ``sim`` follows ``floorline.sim.Simulator``."""
+        cfg = self.config
+        cam_dt = 1.0 / self.rig.camera.rate_hz
+        n_ctrl = max(1, round(cfg.control_hz * cam_dt))
+        ctrl_dt = cam_dt / n_ctrl
+        sim.reset()
+        traj = [sim.pose().copy()]
+        events: list[str] = []
+        perception_ms: list[float] = []
+        planning_ms: list[float] = []
+        recorded: list[RecordedFrame] = []
+        statuses: dict[str, int] = {}
+        min_clear = math.inf
+        collision = success = False
+        frames = 0
+        plan: LocalPlan | None = None
+        t = 0.0
+        while t < cfg.max_time_s:
+            pose_true = sim.pose().copy()
+            if np.hypot(*(pose_true[:2] - self.goal)) <= cfg.goal_tolerance_m:
+                success = True
+                break
+            pose = self.believed_pose(pose_true)
+            obs = self._perceive(sim, pose, events, t)
+            frames += 1
+            if obs.rays is not None:
+                self.occupancy.update(obs.rays)
+            perception_ms.append(obs.ms)
+            t0 = time.perf_counter()
+            obstacles = self.planner_obstacles(pose)
+            plan = self.planner.plan(pose, obstacles, v=self.controller.last_speed)
+            statuses[plan.status] = statuses.get(plan.status, 0) + 1
+            if plan.status in ("blocked", "stop") and self.planner.blocked_cycles >= cfg.replan_after_blocked:
+                credible = self.occupancy.credible_points()
+                if self._replan(pose, credible):
+                    events.append(f"t={t:.1f}s: way blocked for {cfg.replan_after_blocked} cycles, global replan #{self.replans}")
+                    plan = self.planner.plan(pose, self.planner_obstacles(pose), v=0.0)
+                else:
+                    events.append(f"t={t:.1f}s: way blocked and no other route on the prior map")
+            planning_ms.append((time.perf_counter() - t0) * 1e3)
+            if cfg.record_every and (frames - 1) % cfg.record_every == 0:
+                recorded.append(
+                    RecordedFrame(
+                        t,
+                        pose_true,
+                        obs.rgb,
+                        obs.mask,
+                        obs.rays.obstacle_xy if obs.rays is not None else np.zeros((0, 2)),
+                        plan.xy.copy() if plan is not None and len(plan.xy) else np.zeros((0, 2)),
+                    )
+                )
+            track = self._track_path(plan)
+            for _ in range(n_ctrl):
+                p = sim.pose()
+                if track is None:
+                    v, w = 0.0, 0.0
+                else:
+                    dist_goal = float(np.hypot(*(p[:2] - self.goal)))
+                    v, w = self.controller.command(self.believed_pose(p), track, clearance_m=sim.clearance(), dist_to_goal_m=dist_goal)
+                collided = sim.step(v, w, ctrl_dt)
+                t += ctrl_dt
+                traj.append(sim.pose().copy())
+                min_clear = min(min_clear, sim.clearance() - self.rig.robot.radius_m)
+                if collided or sim.in_collision():
+                    collision = True
+                    break
+                if np.hypot(*(sim.pose()[:2] - self.goal)) <= cfg.goal_tolerance_m:
+                    success = True
+                    break
+            if collision or success:
+                break
+        trajectory = np.asarray(traj)
+        length = float(np.sum(np.hypot(*np.diff(trajectory[:, :2], axis=0).T))) if len(trajectory) > 1 else 0.0
+        shortest = float(shortest_path_m) if shortest_path_m is not None else float("nan")
+        spl = float(success) * shortest / max(length, shortest) if success and np.isfinite(shortest) else 0.0
+        return EpisodeResult(
+            success=success,
+            collision=collision,
+            timeout=not (success or collision),
+            time_s=t,
+            path_length_m=length,
+            shortest_path_m=shortest,
+            spl=spl,
+            min_clearance_m=min_clear,
+            frames=frames,
+            perception_ms=perception_ms,
+            planning_ms=planning_ms,
+            trajectory=trajectory,
+            reference_xy=self.reference.xy,
+            astar_xy=self.astar_xy,
+            replans=self.replans,
+            events=events,
+            occupancy=self.occupancy,
+            recorded=recorded,
+            plan_statuses=statuses,
+        )
+
+    def _perceive(self, sim: Any, pose: NDArray[np.float64], events: list[str], t: float) -> Observation:
+        try:
+            obs = self.perception.observe(sim, pose)
+        except Exception as exc:  # a perception failure must not end the episode
+            events.append(f"t={t:.1f}s: perception failed ({type(exc).__name__}: {exc}); frame skipped")
+            return Observation(None, note="perception failed")
+        if obs.note:
+            events.append(f"t={t:.1f}s: {obs.note}")
+        return obs
+
+    def _track_path(self, plan: LocalPlan | None) -> TrackPath | None:
+        if plan is None or plan.status == "stop" or len(plan.xy) < 2:
+            return None
+        return TrackPath.from_arrays(plan.xy, plan.theta, plan.kappa)
+
+
+def _padded_bounds(world: World, pad_m: float = 1.0) -> tuple[float, float, float, float]:
+    xmin, ymin, xmax, ymax = world.bounds()
+    return (xmin - pad_m, ymin - pad_m, xmax + pad_m, ymax + pad_m)

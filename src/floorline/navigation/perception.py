@@ -1,0 +1,195 @@
+"""Perception modes: one interface from sensors to occupancy rays, the same planner behind all (DESIGN §5.6).
+
+- ``model``: the trained network on the camera image (the product).
+- ``classic``: the appearance-based floor detector (Ulrich & Nourbakhsh 2000) on the camera image.
+- ``oracle``: the simulator's ground-truth floor mask through the same column scan: the ceiling of any
+  camera pipeline.
+- ``lidar``: the 2D lidar's returns as rays into the same occupancy map: the expensive sensor.
+- ``blind``: nothing; the robot trusts the prior map alone.
+
+Each mode turns what it sees into :class:`~floorline.perception.obstacle_points.FrameObstacles` (rays
+in the map frame) so the occupancy map and planner never know which sensor fed them. The camera
+modes see only the image; the simulator's ground truth is read by ``oracle`` alone.
+"""
+
+from __future__ import annotations
+
+import abc
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from floorline.geometry.transforms import se2_apply
+from floorline.labeling.ground_truth import ground_truth_mask
+from floorline.navigation.errors import NavigationInputError
+from floorline.perception.obstacle_points import FrameObstacles, frame_obstacles
+from floorline.rig import RigConfig
+
+MODES = ("model", "classic", "oracle", "lidar", "blind")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one perception cycle produced.
+
+    Attributes:
+        rays: rays for the occupancy map (None: nothing seen, e.g. a dropped frame or ``blind``).
+        rgb: the camera image, when the mode used one (for reports).
+        mask: the drivable mask (1 drivable), when the mode made one.
+        ms: wall time of the perception step (render excluded, inference and ray building included).
+        note: what went wrong, if anything (dropped frame, black frame, all-inf scan).
+    """
+
+    rays: FrameObstacles | None
+    rgb: NDArray[np.uint8] | None = None
+    mask: NDArray[np.uint8] | None = None
+    ms: float = 0.0
+    note: str | None = None
+
+
+class SensorSource(Protocol):
+    """What perception needs from the robot (the simulator satisfies it)."""
+
+    def render(self) -> Any: ...
+
+    def scan(self) -> NDArray[np.float32]: ...
+
+
+class Perception(abc.ABC):
+    """Base class: ``observe(source, pose)`` → :class:`Observation`, pose being the robot's belief."""
+
+    name = "base"
+    uses_camera = False
+
+    def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2) -> None:
+        self.rig = rig
+        self.max_range_m = max_range_m
+        self.column_step = column_step
+
+    @abc.abstractmethod
+    def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
+        """One perception cycle from ``source`` with the robot believed at ``pose`` (x, y, yaw)."""
+
+    def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
+        return frame_obstacles(mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step)
+
+
+def _bad_frame(rgb: NDArray[np.uint8] | None) -> str | None:
+    if rgb is None:
+        return "dropped frame"
+    if rgb.ndim != 3 or rgb.size == 0:
+        return f"malformed frame of shape {getattr(rgb, 'shape', None)}"
+    # A black (or saturated-uniform) frame carries no information: skip it instead of mapping garbage.
+    if float(rgb.std()) < 1.0:
+        return "black or uniform frame"
+    return None
+
+
+class SegmenterPerception(Perception):
+    """``model`` and ``classic``: a segmenter on the camera image."""
+
+    uses_camera = True
+
+    def __init__(self, rig: RigConfig, segmenter: Any, name: str, **kw: Any) -> None:
+        super().__init__(rig, **kw)
+        self.segmenter = segmenter
+        self.name = name
+
+    def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
+        frame = source.render()
+        rgb = None if frame is None else frame.rgb
+        bad = _bad_frame(rgb)
+        if bad:
+            return Observation(None, rgb=rgb, note=bad)
+        t0 = time.perf_counter()
+        mask = self.segmenter.predict(rgb)
+        rays = self._mask_rays(mask, pose)
+        return Observation(rays, rgb=rgb, mask=mask, ms=(time.perf_counter() - t0) * 1e3)
+
+
+class OraclePerception(Perception):
+    """``oracle``: the simulator's floor mask, column-wise free space, through the same column scan."""
+
+    name = "oracle"
+    uses_camera = True
+
+    def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
+        frame = source.render()
+        if frame is None:
+            return Observation(None, note="dropped frame")
+        t0 = time.perf_counter()
+        mask = ground_truth_mask(frame.floor)
+        rays = self._mask_rays(mask, pose)
+        return Observation(rays, rgb=frame.rgb, mask=mask, ms=(time.perf_counter() - t0) * 1e3)
+
+
+class LidarPerception(Perception):
+    """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
+
+    name = "lidar"
+
+    def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
+        kw.setdefault("max_range_m", rig.lidar.range_max_m)
+        super().__init__(rig, **kw)
+        self.beam_step = beam_step
+        self._angles = rig.lidar.angles()
+
+    def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
+        t0 = time.perf_counter()
+        ranges = np.asarray(source.scan(), dtype=float)
+        idx = np.arange(0, len(ranges), self.beam_step)
+        r = ranges[idx]
+        a = self._angles[idx]
+        finite = np.isfinite(r) & (r > 0)
+        if not finite.any():
+            note = "all-inf scan"
+        else:
+            note = None
+        hit = finite & (r <= self.max_range_m)
+        length = np.where(hit, r, self.max_range_m)
+        lid = self.rig.lidar
+        local = np.column_stack([lid.forward_m + length * np.cos(a), length * np.sin(a)])
+        end_xy = se2_apply(pose, local)
+        origin = se2_apply(pose, np.array([[lid.forward_m, 0.0]]))[0]
+        rays = FrameObstacles(
+            camera_xy=origin,
+            end_xy=end_xy,
+            is_obstacle=hit,
+            dist=length,
+            near_dist=np.zeros_like(length),
+            columns=idx.astype(np.int64),
+            max_range_m=self.max_range_m,
+        )
+        return Observation(rays, ms=(time.perf_counter() - t0) * 1e3, note=note)
+
+
+class BlindPerception(Perception):
+    """``blind``: sees nothing; the planner has only the prior map."""
+
+    name = "blind"
+
+    def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
+        return Observation(None)
+
+
+def make_perception(mode: str, rig: RigConfig, model: str | None = None, threads: int = 2) -> Perception:
+    """Build the perception of ``mode`` (one of :data:`MODES`); ``model`` is a model spec for ``model`` mode."""
+    if mode == "model":
+        from floorline.segmentation.runtime import load_segmenter
+
+        seg = load_segmenter(model or "default", backend="onnx", threads=threads)
+        return SegmenterPerception(rig, seg, name="model")
+    if mode == "classic":
+        from floorline.segmentation.classic import ClassicSegmenter
+
+        return SegmenterPerception(rig, ClassicSegmenter(), name="classic")
+    if mode == "oracle":
+        return OraclePerception(rig)
+    if mode == "lidar":
+        return LidarPerception(rig)
+    if mode == "blind":
+        return BlindPerception(rig)
+    raise NavigationInputError(f"unknown perception mode {mode!r} (valid: {', '.join(MODES)})", field="--mode")
