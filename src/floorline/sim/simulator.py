@@ -8,7 +8,9 @@ labels are scored against). Lidar ranges are in the lidar frame, in ``LidarMount
 
 from __future__ import annotations
 
+import atexit
 import math
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -27,6 +29,17 @@ from floorline.worlds.schema import World
 #: the thinnest wall (0.1 m), so a step cannot jump through it.
 _MAX_CHECK_STEP_M = 0.02
 _MAX_CHECK_STEP_RAD = math.radians(5.0)
+
+
+# Simulators holding a GL renderer: closed at interpreter exit, while OpenGL's Python modules are still
+# importable (otherwise MuJoCo's Renderer.__del__ prints ctypes/OpenGL teardown errors).
+_LIVE: weakref.WeakSet[Simulator] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    for sim in list(_LIVE):
+        sim.close()
 
 
 @dataclass(frozen=True)
@@ -207,6 +220,7 @@ class Simulator:
                 raise SimError(
                     f"offscreen rendering failed ({exc}); set MUJOCO_GL=osmesa (or egl) and install libosmesa6"
                 ) from exc
+            _LIVE.add(self)
             flags = self._renderer.scene.flags
             flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
             flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
@@ -250,6 +264,7 @@ class Simulator:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+            _LIVE.discard(self)
 
     def __enter__(self) -> Simulator:
         return self
