@@ -1,0 +1,1 @@
+"""Benchmarks: segmentation timing and table, planner timing, navigation, error map."""
