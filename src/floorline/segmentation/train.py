@@ -389,7 +389,12 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
             "parameters": sum(p.numel() for p in model.parameters()),
         }
         if ctx.active:
-            m["ddp"] = {"world_size": ctx.world, "backend": "gloo", "replica_max_abs_diff": replica_diff}
+            m["ddp"] = {
+                "world_size": ctx.world,
+                "backend": "gloo",
+                "samples_per_rank_per_epoch": len(sampler),
+                "replica_max_abs_diff": replica_diff,
+            }
         return m
 
     for epoch in range(start_epoch, config.epochs):
@@ -419,9 +424,15 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
             pix_sum += float(n_valid)
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(loss=f"{float(loss):.4f}")
+                bar.set_postfix(loss=f"{float(loss.detach()):.4f}")
         if bar is not None:
             bar.close()
+        if ctx.active:
+            # DDP syncs buffers from rank 0 *before* each forward, so after the last step every rank
+            # holds BatchNorm statistics of its own last batch: take rank 0's, so validation and the
+            # saved model are the same network on every rank.
+            for buf in model.buffers():
+                dist.broadcast(buf, src=0)
         loss_sum, pix_sum = _all_sum([loss_sum, pix_sum], ctx)
         train_loss = loss_sum / max(pix_sum, 1.0)
 

@@ -1,0 +1,337 @@
+"""``floorline train``, ``evaluate``, ``export`` and ``segment`` (DESIGN §7).
+
+``MODEL`` is a run folder, a ``.pt``, a ``.onnx``, ``default`` (the bundled model),
+``init:ARCH[@WIDTH]`` (random weights, for timing) or ``classic`` (the appearance-based baseline).
+``--backend auto`` runs ONNX files (and ``default``) in onnxruntime and torch models in torch;
+``--backend onnx`` on a torch model exports it to a temporary graph first.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from floorline.errors import InputError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def _backend_for(spec: str, backend: str) -> str:
+    if backend != "auto":
+        return backend
+    return "onnx" if spec == "default" or spec.lower().endswith(".onnx") else "torch"
+
+
+def _load(spec: str, backend: str, threads: int):  # -> runtime.Segmenter
+    from floorline.segmentation.runtime import load_segmenter
+
+    if threads < 1:
+        raise InputError(f"must be ≥ 1, got {threads}", field="--threads")
+    return load_segmenter(spec, backend=_backend_for(spec, backend), threads=threads)
+
+
+def _echo_json(obj: dict) -> None:
+    click.echo(json.dumps(obj, indent=None, allow_nan=False))
+
+
+# --- train ------------------------------------------------------------------------------------
+
+
+@click.command()
+@click.argument("dataset", type=click.Path(path_type=Path))
+@click.option("--model", "model_name", required=True, help="segnet, unet, fcn32s or fast.")
+@click.option("--width", type=float, default=None, help="Width multiplier (default: the model's).")
+@click.option("--input-size", default=None, help="Working resolution WxH (default: the model's).")
+@click.option("--epochs", type=int, default=20, show_default=True)
+@click.option("--batch-size", type=int, default=8, show_default=True)
+@click.option("--lr", type=float, default=3e-3, show_default=True, help="Peak learning rate (AdamW).")
+@click.option("--schedule", type=click.Choice(["onecycle", "cosine"]), default="onecycle", show_default=True)
+@click.option("--weight-decay", type=float, default=1e-4, show_default=True)
+@click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--threads", type=int, default=None, help="Torch threads per process (default: cores/processes)."
+)
+@click.option("--no-augment", is_flag=True, help="Train without augmentation.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Run folder.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def train(
+    dataset: Path,
+    model_name: str,
+    width: float | None,
+    input_size: str | None,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    schedule: str,
+    weight_decay: float,
+    val_fraction: float,
+    seed: int,
+    threads: int | None,
+    no_augment: bool,
+    resume: bool,
+    out: Path,
+    as_json: bool,
+) -> None:
+    """Train a segmentation network on DATASET's weak labels into the run folder --out.
+
+    Under torchrun (e.g. ``torchrun --nproc-per-node 2 -m floorline.cli train ...``) the processes
+    train data-parallel (DDP, gloo).
+    """
+    from floorline.segmentation.data import AugmentConfig
+    from floorline.segmentation.train import TrainConfig, parse_size
+    from floorline.segmentation.train import train as run_train
+
+    config = TrainConfig(
+        model=model_name.strip().lower(),
+        width=width,
+        input_size=parse_size(input_size) if input_size else None,
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        weight_decay=weight_decay,
+        schedule=schedule,
+        seed=seed,
+        val_fraction=val_fraction,
+        threads=threads,
+        augment=None if no_augment else AugmentConfig(),
+    )
+    config.validate()  # an unknown model or bad number fails before the dataset is read
+    if not dataset.is_dir():
+        raise InputError("dataset folder not found", path=dataset)
+    metrics = run_train(dataset, out, config, resume=resume, progress=True)
+    if int(os.environ.get("RANK", "0")) != 0:
+        return  # under torchrun only rank 0 reports
+    summary = {
+        "run": str(out),
+        "model": metrics["model"],
+        "parameters": metrics["parameters"],
+        "epochs": len(metrics["epochs"]),
+        "best": metrics["best"],
+        "final": metrics["epochs"][-1] if metrics["epochs"] else None,
+        "budget": metrics["budget"],
+        "split": metrics["split"],
+    }
+    if as_json:
+        _echo_json(summary)
+    else:
+        best = metrics["best"]
+        val = "n/a" if best["val_miou"] is None else f"{best['val_miou']:.4f}"
+        click.echo(
+            f"{out}: {summary['epochs']} epochs in {metrics['budget']['wall_s']:.1f} s; "
+            f"best epoch {best['epoch']} (val weak-label mIoU {val}) -> {out / 'best.pt'}"
+        )
+
+
+# --- evaluate ---------------------------------------------------------------------------------
+
+
+@click.command()
+@click.argument("model")
+@click.argument("dataset", type=click.Path(path_type=Path))
+@click.option("--split", default="test", show_default=True, help="train, val, test or all.")
+@click.option("--against", type=click.Choice(["gt", "labels"]), default="gt", show_default=True)
+@click.option("--backend", type=click.Choice(["auto", "torch", "onnx"]), default="auto", show_default=True)
+@click.option("--threads", type=int, default=2, show_default=True)
+@click.option("--limit", type=int, default=None, help="Score only the first N frames of the split.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def evaluate(
+    model: str,
+    dataset: Path,
+    split: str,
+    against: str,
+    backend: str,
+    threads: int,
+    limit: int | None,
+    as_json: bool,
+) -> None:
+    """Score MODEL on DATASET's split: meanIoU, per-class IoU, per-column boundary error."""
+    from floorline.dataset import Dataset
+    from floorline.segmentation.evaluate import evaluate as run_evaluate
+
+    if split not in ("train", "val", "test", "all"):
+        raise InputError(f"must be train, val, test or all, got {split!r}", field="--split")
+    ds = Dataset.open(dataset)  # a missing dataset fails before a model is loaded or exported
+    segmenter = _load(model, backend, threads)
+    result = run_evaluate(segmenter, ds, split=split, against=against, progress=True, limit=limit)
+    if as_json:
+        _echo_json(result)
+        return
+    b = result["boundary_px"]
+
+    def f(x: float | None, spec: str = ".4f") -> str:
+        return "n/a" if x is None else format(x, spec)
+
+    click.echo(
+        f"{result['model']} on {dataset} [{split}, against {against}, {result['frames']} frames]: "
+        f"mIoU {f(result['miou'])} (drivable {f(result['iou']['drivable'])}, "
+        f"non-drivable {f(result['iou']['non_drivable'])}); boundary median {f(b['median'], '.1f')} px, "
+        f"p95 {f(b['p95'], '.1f')} px, within 2 px {f(b['within_2px'], '.3f')}, "
+        f"within 5 px {f(b['within_5px'], '.3f')}"
+    )
+
+
+# --- export -----------------------------------------------------------------------------------
+
+
+@click.command()
+@click.argument("model")
+@click.option("--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="The .onnx file.")
+@click.option(
+    "--input-size", default="640x480", show_default=True, help="Camera frame size WxH of the graph."
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def export(model: str, out: Path, input_size: str, as_json: bool) -> None:
+    """Export MODEL (a run folder, .pt or init:ARCH[@W]) to ONNX and check it against torch."""
+    from floorline.segmentation.errors import ExportError
+    from floorline.segmentation.export import export_onnx
+    from floorline.segmentation.train import parse_size
+
+    size = parse_size(input_size)
+    if model == "classic" or model == "default" or model.lower().endswith(".onnx"):
+        raise InputError(f"export needs a torch model (run folder, .pt or init:ARCH[@W]), got {model!r}")
+    if out.suffix.lower() != ".onnx":
+        raise InputError("the output file must end in .onnx", path=out, field="--out")
+    if model.startswith("init:"):
+        from floorline.segmentation.models import create_model
+        from floorline.segmentation.runtime import parse_init_spec
+
+        arch, width = parse_init_spec(model)
+        net = create_model(arch, width=width)
+    else:
+        from floorline.segmentation.models import load_model
+
+        net = load_model(model)
+    try:
+        diff = export_onnx(net, out, input_size=size)
+    except ExportError as exc:
+        click.echo(f"floorline: export failed: {exc}", err=True)
+        sys.exit(1)
+    if as_json:
+        _echo_json(
+            {
+                "out": str(out),
+                "model": dict(net.config),
+                "input_size": list(size),
+                "max_logit_diff": diff,
+                "bytes": out.stat().st_size,
+            }
+        )
+    else:
+        click.echo(
+            f"{out}: {net.name} ({net.num_parameters()} parameters, {out.stat().st_size / 1e6:.2f} MB), "
+            f"frames {size[0]}x{size[1]}; max |logit difference| vs torch: {diff:.3g}"
+        )
+
+
+# --- segment ----------------------------------------------------------------------------------
+
+
+def _collect_images(inputs: tuple[Path, ...]) -> list[Path]:
+    files: list[Path] = []
+    for p in inputs:
+        if p.is_dir():
+            found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES and q.is_file())
+            if not found:
+                raise InputError("folder holds no images (.png, .jpg, ...)", path=p)
+            files.extend(found)
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise InputError("no such image or folder", path=p)
+    return files
+
+
+def _read_rgb(path: Path) -> np.ndarray:
+    import cv2
+
+    img = cv2.imdecode(np.fromfile(path, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError("not a readable image", path=path)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def overlay(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The image with drivable pixels tinted green, the rest red, and each column's boundary in yellow."""
+    from floorline.labeling.metrics import boundary_rows
+
+    out = rgb.astype(np.float32)
+    tint = np.where(
+        mask[..., None] == 1, np.array([0, 255, 0], np.float32), np.array([255, 0, 0], np.float32)
+    )
+    out = 0.65 * out + 0.35 * tint
+    rows = boundary_rows(mask)
+    cols = np.nonzero((rows >= 0) & np.isfinite(rows))[0]
+    out[rows[cols].astype(int), cols] = (255, 255, 0)
+    return np.clip(out, 0, 255).astype(np.uint8)
+
+
+@click.command()
+@click.argument("model")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--backend", type=click.Choice(["auto", "torch", "onnx"]), default="auto", show_default=True)
+@click.option("--threads", type=int, default=2, show_default=True)
+@click.option("--repeat", type=int, default=1, show_default=True, help="Time each frame this many times.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def segment(
+    model: str,
+    inputs: tuple[Path, ...],
+    out: Path,
+    backend: str,
+    threads: int,
+    repeat: int,
+    as_json: bool,
+) -> None:
+    """Segment images (files or folders of them): masks (PNG, 1 drivable, 0 not) and overlays in --out.
+
+    Times ``predict`` per frame (batch 1, resize and argmax included) after one warm-up run.
+    """
+    import cv2
+    from tqdm import tqdm
+
+    if repeat < 1:
+        raise InputError(f"must be ≥ 1, got {repeat}", field="--repeat")
+    files = _collect_images(inputs)
+    segmenter = _load(model, backend, threads)
+    out.mkdir(parents=True, exist_ok=True)
+    times_ms: list[float] = []
+    used: set[str] = set()
+    segmenter.predict(_read_rgb(files[0]))  # warm-up: first-call allocations are not a frame's cost
+    for path in tqdm(files, desc="segment", unit="frame", file=sys.stderr, leave=False):
+        rgb = _read_rgb(path)
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            mask = segmenter.predict(rgb)
+            times_ms.append((time.perf_counter() - t0) * 1e3)
+        stem = path.stem
+        k = 1
+        while stem in used:  # same file name from two folders
+            stem = f"{path.stem}_{k}"
+            k += 1
+        used.add(stem)
+        cv2.imwrite(str(out / f"{stem}_mask.png"), mask.astype(np.uint8))
+        cv2.imwrite(str(out / f"{stem}_overlay.png"), cv2.cvtColor(overlay(rgb, mask), cv2.COLOR_RGB2BGR))
+    result = {
+        "frames": len(files),
+        "backend": segmenter.backend,
+        "ms_per_frame": {"median": float(np.median(times_ms)), "p95": float(np.percentile(times_ms, 95))},
+        "timings": len(times_ms),
+        "threads": threads,
+        "model": segmenter.name,
+        "out": str(out),
+    }
+    if as_json:
+        _echo_json(result)
+    else:
+        click.echo(
+            f"{len(files)} frames -> {out} ({segmenter.name}, {segmenter.backend}): "
+            f"{result['ms_per_frame']['median']:.1f} ms median, {result['ms_per_frame']['p95']:.1f} ms p95 per frame"
+        )
