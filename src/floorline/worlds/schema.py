@@ -832,9 +832,10 @@ def placement_problem(
     """
     p = np.asarray(xy, dtype=float)
     x0, y0, x1, y1 = world.bounds()
-    if not (
-        x0 + robot_radius <= p[0] <= x1 - robot_radius and y0 + robot_radius <= p[1] <= y1 - robot_radius
-    ):
+    # with walls or a map, the checks below keep the disc inside; otherwise the bounds must hold it
+    has_walls = world.walls is not None and bool(world.walls.segments)
+    r_in = 0.0 if has_walls or world.prior_map is not None else robot_radius
+    if not (x0 + r_in <= p[0] <= x1 - r_in and y0 + r_in <= p[1] <= y1 - r_in):
         return f"({p[0]:g}, {p[1]:g}) is off the floor (bounds {x0:g}..{x1:g} × {y0:g}..{y1:g} m, robot radius {robot_radius:g} m)"
     if world.walls is not None:
         half = world.walls.thickness / 2

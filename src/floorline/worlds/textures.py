@@ -243,6 +243,7 @@ def _tiles(
     tone = _per_cell(rng, (k * k,))[tid]
     fine = _noise(rng, n, 3)
     img = _shade(base, 0.88 + 0.08 * tone + 0.06 * fine, 0.0, 1.0)
+    grout_w = max(grout_w, 2.5 * k / n)  # at least ~2.5 px, so small images keep their grout
     g = np.maximum(_lines(u, k, grout_w), _lines(v, k, grout_w))[..., None]
     return img * (1 - g) + grout_rgb[None, None, :] * g
 
@@ -412,7 +413,8 @@ def _tex_concrete(rng, n):
 def _tex_stucco(rng, n):
     h = _fbm(rng, n, 5, 4)
     # emboss: shade by the height field's slope towards a light from the upper left
-    gy, gx = np.gradient(h)
+    gx = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) / 2  # periodic slope: the image still tiles
+    gy = (np.roll(h, -1, axis=0) - np.roll(h, 1, axis=0)) / 2
     light = np.clip(0.75 + 6.0 * (-gx - gy), 0, 1.3)
     base = _jitter(rng, np.array([0.88, 0.82, 0.70]), ds=0.5, dv=0.05)
     return _shade(base, light, 0.0, 1.0)
