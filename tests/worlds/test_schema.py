@@ -76,6 +76,9 @@ def test_design_example_loads_in_radians(tmp_path):
     assert w.start == (1.0, 1.0, 0.0) and w.goal == (9.0, 5.0)
     assert w.bounds() == pytest.approx((-0.05, -0.05, 10.05, 6.05))
     assert w.walls is not None and len(w.walls.segments) == 4
+    prims = w.primitives()
+    assert [p.source_index for p in prims] == [-1] * 4 + [0, 1] + [2] * 5
+    assert prims[5].appear_s == 6.0 and prims[5].texture == "metal"
 
 
 def test_save_load_round_trip_exact(tmp_path):

@@ -179,8 +179,8 @@ class World:
     def primitives(self, include_walls: bool = True) -> list[Primitive]:
         """All parts of the world (walls first, then obstacles in order), paths resolved."""
         out: list[Primitive] = list(wall_primitives(self)) if include_walls else []
-        for ob in self.obstacles:
-            out.extend(obstacle_primitives(ob, self.base_dir))
+        for i, ob in enumerate(self.obstacles):
+            out.extend(replace(p, source_index=i) for p in obstacle_primitives(ob, self.base_dir))
         return out
 
 
