@@ -28,6 +28,7 @@ from floorline.geometry.transforms import wrap_angle
 from floorline.mapping.occupancy import OccupancyConfig, OccupancyGrid
 from floorline.mapping.prior_map import PriorMap
 from floorline.navigation.errors import NavigationError
+from floorline.navigation.metrics import shortest_path_length, spl
 from floorline.navigation.perception import Observation, Perception
 from floorline.planning.errors import PlanningError
 from floorline.planning.global_path import plan_global
@@ -100,6 +101,9 @@ class EpisodeResult:
     occupancy: OccupancyGrid
     recorded: list[RecordedFrame]
     plan_statuses: dict[str, int]
+    traj_t: NDArray[np.float64]
+    commands: NDArray[np.float64]
+    plans: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (DESIGN §7 ``navigate``)."""
@@ -132,7 +136,12 @@ class Navigator:
     """Runs one episode of ``perception`` in ``sim`` from the world's start to its goal."""
 
     def __init__(
-        self, world: World, rig: RigConfig, perception: Perception, config: NavigatorConfig | None = None, seed: int = 0
+        self,
+        world: World,
+        rig: RigConfig,
+        perception: Perception,
+        config: NavigatorConfig | None = None,
+        seed: int = 0,
     ) -> None:
         self.world = world
         self.rig = rig
@@ -143,10 +152,11 @@ class Navigator:
         self.grid = self.prior.planning_grid(resolution=1.0, inflate_m=rig.robot.radius_m)
         self.goal = np.asarray(world.goal, dtype=float)
         self.occupancy = OccupancyGrid.from_bounds(_padded_bounds(world), self.config.occupancy)
-        self._wall_points = self.prior.wall_points(spacing_m=0.1)
+        self._wall_points = wall_boundary_points(self.prior)
         self.controller = LQRController()
         self.replans = 0
-        self._set_reference(self.prior.planning_grid(resolution=1.0, inflate_m=rig.robot.radius_m), np.asarray(world.start[:2]))
+        self._speed = 0.0
+        self._set_reference(self.grid, np.asarray(world.start[:2], dtype=float))
 
     # --- global reference -------------------------------------------------------------------------
     def _set_reference(self, grid: Any, start_xy: NDArray[np.float64]) -> None:
@@ -156,12 +166,14 @@ class Navigator:
             raise NavigationError(f"no global path: {exc}") from exc
         self.astar_xy = gp.astar_xy
         self.reference = ReferenceLine.from_waypoints(gp.smoothed_xy)
-        cfg = self.config.planner or LocalPlannerConfig(radius_m=self.rig.robot.radius_m)
+        cfg = self.config.planner or LocalPlannerConfig(radius=self.rig.robot.radius_m)
         self.planner = LocalPlanner(self.reference, cfg)
 
     def _replan(self, pose: NDArray[np.float64], obstacles: NDArray[np.float64]) -> bool:
         """Global replan on the prior map plus credible obstacles; False if none exists (keep the old one)."""
-        grid = self.prior.planning_grid(resolution=1.0, inflate_m=self.rig.robot.radius_m, extra_obstacles=obstacles)
+        grid = self.prior.add_obstacles(obstacles, radius_m=0.05).planning_grid(
+            resolution=1.0, inflate_m=self.rig.robot.radius_m
+        )
         try:
             self._set_reference(grid, pose[:2])
         except NavigationError:
@@ -196,6 +208,9 @@ class Navigator:
         ctrl_dt = cam_dt / n_ctrl
         sim.reset()
         traj = [sim.pose().copy()]
+        traj_t = [0.0]
+        commands: list[tuple[float, float]] = []
+        plans: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]] = []
         events: list[str] = []
         perception_ms: list[float] = []
         planning_ms: list[float] = []
@@ -219,16 +234,20 @@ class Navigator:
             perception_ms.append(obs.ms)
             t0 = time.perf_counter()
             obstacles = self.planner_obstacles(pose)
-            plan = self.planner.plan(pose, obstacles, v=self.controller.last_speed)
+            plan = self.planner.plan(pose, obstacles, v=self._speed)
             statuses[plan.status] = statuses.get(plan.status, 0) + 1
             if plan.status in ("blocked", "stop") and self.planner.blocked_cycles >= cfg.replan_after_blocked:
                 credible = self.occupancy.credible_points()
                 if self._replan(pose, credible):
-                    events.append(f"t={t:.1f}s: way blocked for {cfg.replan_after_blocked} cycles, global replan #{self.replans}")
+                    events.append(
+                        f"t={t:.1f}s: way blocked for {cfg.replan_after_blocked} cycles, global replan #{self.replans}"
+                    )
                     plan = self.planner.plan(pose, self.planner_obstacles(pose), v=0.0)
                 else:
                     events.append(f"t={t:.1f}s: way blocked and no other route on the prior map")
             planning_ms.append((time.perf_counter() - t0) * 1e3)
+            if plan is not None and len(plan.xy):
+                plans.append((t, plan.xy.copy(), plan.theta.copy()))
             if cfg.record_every and (frames - 1) % cfg.record_every == 0:
                 recorded.append(
                     RecordedFrame(
@@ -247,10 +266,15 @@ class Navigator:
                     v, w = 0.0, 0.0
                 else:
                     dist_goal = float(np.hypot(*(p[:2] - self.goal)))
-                    v, w = self.controller.command(self.believed_pose(p), track, clearance_m=sim.clearance(), dist_to_goal_m=dist_goal)
+                    v, w = self.controller.command(
+                        self.believed_pose(p), track, clearance_m=sim.clearance(), dist_to_goal_m=dist_goal
+                    )
+                self._speed = v
                 collided = sim.step(v, w, ctrl_dt)
                 t += ctrl_dt
                 traj.append(sim.pose().copy())
+                traj_t.append(t)
+                commands.append((v, w))
                 min_clear = min(min_clear, sim.clearance() - self.rig.robot.radius_m)
                 if collided or sim.in_collision():
                     collision = True
@@ -261,9 +285,13 @@ class Navigator:
             if collision or success:
                 break
         trajectory = np.asarray(traj)
-        length = float(np.sum(np.hypot(*np.diff(trajectory[:, :2], axis=0).T))) if len(trajectory) > 1 else 0.0
-        shortest = float(shortest_path_m) if shortest_path_m is not None else float("nan")
-        spl = float(success) * shortest / max(length, shortest) if success and np.isfinite(shortest) else 0.0
+        length = (
+            float(np.sum(np.hypot(*np.diff(trajectory[:, :2], axis=0).T))) if len(trajectory) > 1 else 0.0
+        )
+        if shortest_path_m is None:
+            shortest_path_m = self.shortest_path(sim)
+        shortest = float(shortest_path_m)
+        commands.append((0.0, 0.0))  # the last pose has no command after it
         return EpisodeResult(
             success=success,
             collision=collision,
@@ -271,7 +299,7 @@ class Navigator:
             time_s=t,
             path_length_m=length,
             shortest_path_m=shortest,
-            spl=spl,
+            spl=spl(success, shortest, length),
             min_clearance_m=min_clear,
             frames=frames,
             perception_ms=perception_ms,
@@ -284,6 +312,22 @@ class Navigator:
             occupancy=self.occupancy,
             recorded=recorded,
             plan_statuses=statuses,
+            traj_t=np.asarray(traj_t),
+            commands=np.asarray(commands),
+            plans=plans,
+        )
+
+    def shortest_path(self, sim: Any) -> float:
+        """Shortest collision-free path (m) in the true world, every obstacle present (see ``metrics``),
+        to the success circle: the path to the goal less ``goal_tolerance_m`` (exact for a final approach
+        in a straight line, the usual case), so that a robot stopping on the circle is not scored as
+        shorter than optimal."""
+        return -self.config.goal_tolerance_m + shortest_path_length(
+            lambda xy: sim.clearance_many(xy, include_hidden=True),
+            self.world.bounds(),
+            self.world.start[:2],
+            self.goal,
+            self.rig.robot.radius_m,
         )
 
     def _perceive(self, sim: Any, pose: NDArray[np.float64], events: list[str], t: float) -> Observation:
@@ -299,7 +343,29 @@ class Navigator:
     def _track_path(self, plan: LocalPlan | None) -> TrackPath | None:
         if plan is None or plan.status == "stop" or len(plan.xy) < 2:
             return None
-        return TrackPath.from_arrays(plan.xy, plan.theta, plan.kappa)
+        xy = np.asarray(plan.xy, dtype=float)
+        step = np.hypot(*np.diff(xy, axis=0).T)
+        keep = np.concatenate([[True], step > 1e-6])
+        if keep.sum() < 2:
+            return None
+        s = np.concatenate([[0.0], np.cumsum(step[keep[1:]])])
+        return TrackPath(xy[keep, 0], xy[keep, 1], np.unwrap(plan.theta[keep]), plan.kappa[keep], s)
+
+
+def wall_boundary_points(prior: PriorMap, stride: int = 2) -> NDArray[np.float64]:
+    """(N, 2) centres of the prior map's wall cells that touch free space (every ``stride``-th), map frame.
+
+    The local planner gets these besides the perceived obstacles: the floor plan is known, so the
+    camera only has to find what the plan lacks.
+    """
+    from scipy import ndimage
+
+    fine = prior.fine_grid()
+    blocked = fine.blocked
+    edge = blocked & ~ndimage.binary_erosion(blocked, border_value=1)
+    rows, cols = np.nonzero(edge)
+    keep = ((rows + cols) % stride) == 0
+    return fine.cell_centers(rows[keep], cols[keep])
 
 
 def _padded_bounds(world: World, pad_m: float = 1.0) -> tuple[float, float, float, float]:

@@ -74,7 +74,9 @@ class Perception(abc.ABC):
         """One perception cycle from ``source`` with the robot believed at ``pose`` (x, y, yaw)."""
 
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
-        return frame_obstacles(mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step)
+        return frame_obstacles(
+            mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step
+        )
 
 
 def _bad_frame(rgb: NDArray[np.uint8] | None) -> str | None:
@@ -192,4 +194,6 @@ def make_perception(mode: str, rig: RigConfig, model: str | None = None, threads
         return LidarPerception(rig)
     if mode == "blind":
         return BlindPerception(rig)
-    raise NavigationInputError(f"unknown perception mode {mode!r} (valid: {', '.join(MODES)})", field="--mode")
+    raise NavigationInputError(
+        f"unknown perception mode {mode!r} (valid: {', '.join(MODES)})", field="--mode"
+    )

@@ -64,7 +64,9 @@ class LocalPlannerConfig:
     the paper's Eq. 8 (see :mod:`rough_path`). ``weights``/``limits``: the QP. ``dynamic_gain``,
     ``deviation_full`` [m], ``obstacle_far`` [m]: the dynamic ``w_l``. ``stitch_distance`` [m],
     ``stitch_heading`` [rad]: stitching thresholds. ``latency_s``: the plan starts at
-    ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it).
+    ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it). ``goal_tolerance`` [m]:
+    the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
+    ``goal_pin_min_m`` [m].
     """
 
     horizon: float = 10.0
@@ -87,6 +89,8 @@ class LocalPlannerConfig:
     stitch_heading: float = 0.3
     latency_s: float = 0.0
     collision_substeps: int = 4
+    goal_tolerance: float = 0.05
+    goal_pin_min_m: float = 1.0
 
     @property
     def stations(self) -> int:
@@ -223,6 +227,24 @@ class LocalPlanner:
         return float(c.weights.l * factor)
 
     # -- the cycle -----------------------------------------------------------------------------
+    def _pin_goal(
+        self, stations: np.ndarray, s0: float, l_min: np.ndarray, l_max: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stations at and past the reference's end (the goal) get ``|l| ≤ goal_tolerance``: the plan must
+        end on the goal, not wherever the smoothness terms leave it. Within ``goal_pin_min_m`` of the
+        end the pin is dropped (the plan has converged by then, and a late pin could make the QP
+        infeasible for a robot that is already close)."""
+        c = self.config
+        end = stations >= self.ref.length - 1e-9
+        if not end.any() or self.ref.length - s0 < c.goal_pin_min_m:
+            return l_min, l_max
+        lo, hi = l_min.copy(), l_max.copy()
+        lo[end] = np.maximum(lo[end], -c.goal_tolerance)
+        hi[end] = np.minimum(hi[end], c.goal_tolerance)
+        bad = lo > hi  # an obstacle on the goal itself: leave those stations as they were
+        lo[bad], hi[bad] = l_min[bad], l_max[bad]
+        return lo, hi
+
     def plan(self, pose: np.ndarray, obstacle_points_xy: np.ndarray | None, v: float = 0.0) -> LocalPlan:
         """Plan from ``pose`` = (x, y, yaw) [m, m, rad] around ``obstacle_points_xy`` (N, 2) world [m]
         at speed ``v`` [m/s] (only used for ``latency_s``)."""
@@ -279,7 +301,7 @@ class LocalPlanner:
         bnds = lateral_bounds(grid, rough, c.radius, c.buffer, c.corridor_half_width)
         t3 = time.perf_counter()
         rough_t = (stations, rough.l)
-        bounds_t = (bnds.l_min, bnds.l_max)
+        bounds_t = self._pin_goal(stations, s0, bnds.l_min, bnds.l_max)
         timings = {"rough_path": 1e3 * (t2 - t1), "bounds": 1e3 * (t3 - t2)}
         blocked = not rough.ok
         self.blocked_cycles = self.blocked_cycles + 1 if blocked else 0

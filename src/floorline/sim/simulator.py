@@ -161,9 +161,10 @@ class Simulator:
         p = self._pose[:2] if xy is None else np.asarray(xy, dtype=float).reshape(2)
         return float(self._footprints.distance(p[None], self._hidden)[0])
 
-    def clearance_many(self, xy: ArrayLike) -> NDArray[np.float64]:
-        """:meth:`clearance` for (N, 2) points at once."""
-        return self._footprints.distance(xy, self._hidden)
+    def clearance_many(self, xy: ArrayLike, include_hidden: bool = False) -> NDArray[np.float64]:
+        """:meth:`clearance` for (N, 2) points at once; ``include_hidden`` counts obstacles that have
+        not appeared yet (for the shortest path of the whole episode)."""
+        return self._footprints.distance(xy, frozenset() if include_hidden else self._hidden)
 
     def in_collision(self) -> bool:
         """True when the robot disc touches a wall or obstacle (clearance < radius)."""
