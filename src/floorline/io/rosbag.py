@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from floorline.dataset import Dataset, DatasetWriter, Frame
+from floorline.dataset import Dataset, DatasetWriter, Frame, label_settings
 from floorline.errors import InputError
 from floorline.geometry.camera import PinholeCamera
 from floorline.labeling.weak_labels import LabelConfig, weak_label
@@ -107,10 +107,37 @@ def decode_image(msg: Any, msgtype: str) -> NDArray[np.uint8]:
 
 
 def camera_from_info(msg: Any) -> PinholeCamera:
-    """A CameraInfo message → intrinsics (plumb_bob; the first five coefficients)."""
-    k = np.asarray(msg.k, dtype=float).reshape(3, 3)
-    d = list(np.asarray(msg.d, dtype=float)[:5]) + [0.0] * max(0, 5 - len(msg.d))
-    return PinholeCamera(int(msg.width), int(msg.height), k[0, 0], k[1, 1], k[0, 2], k[1, 2], tuple(d))
+    """A CameraInfo message (ROS 1 or ROS 2) → intrinsics with OpenCV k1 k2 p1 p2 k3 distortion.
+
+    ROS 1 spells the arrays ``K``/``D``, ROS 2 ``k``/``d``. ``plumb_bob`` is taken as is;
+    ``rational_polynomial`` only when its k4..k6 are zero (then it is plumb_bob); other models
+    (``equidistant`` fisheye, ...) would be silently wrong with five coefficients, so they are refused.
+    """
+    k = np.asarray(msg.k if hasattr(msg, "k") else msg.K, dtype=float).reshape(3, 3)
+    d_all = np.asarray(msg.d if hasattr(msg, "d") else msg.D, dtype=float)
+    model = str(msg.distortion_model)
+    extra = d_all[5:]
+    if np.any(d_all != 0) and not (
+        model == "plumb_bob" or (model == "rational_polynomial" and not np.any(extra != 0))
+    ):
+        raise BagError(
+            f"unsupported distortion_model {model!r} with coefficients {list(d_all)} "
+            "(valid: plumb_bob, or rational_polynomial with k4..k6 zero)",
+            field="CameraInfo.distortion_model",
+        )
+    d = [float(x) for x in d_all[:5]] + [0.0] * max(0, 5 - d_all.size)
+    if k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise BagError(f"CameraInfo has no calibration (K = {list(k.reshape(-1))})", field="CameraInfo.k")
+    # Plain floats: numpy scalars would end up in rig.yaml, which yaml.safe_dump refuses.
+    return PinholeCamera(
+        int(msg.width),
+        int(msg.height),
+        float(k[0, 0]),
+        float(k[1, 1]),
+        float(k[0, 2]),
+        float(k[1, 2]),
+        tuple(d),
+    )
 
 
 def resample_scan(msg: Any, rig: RigConfig) -> NDArray[np.float32]:
@@ -243,12 +270,12 @@ def import_bag(
             rig,
             camera=replace(
                 rig.camera,
-                width=cam.width,
-                height=cam.height,
-                fx=cam.fx,
-                fy=cam.fy,
-                cx=cam.cx,
-                cy=cam.cy,
+                width=int(cam.width),
+                height=int(cam.height),
+                fx=float(cam.fx),
+                fy=float(cam.fy),
+                cx=float(cam.cx),
+                cy=float(cam.cy),
                 dist=(0.0,) * 5,
             ),
         )
@@ -262,12 +289,13 @@ def import_bag(
         n_images = n_frames = no_scan = bad_image = 0
         t_first: float | None = None
         meta = {
+            "label": label_settings(label_config),
             "source": {
                 "bag": str(bag),
                 "image_topic": image_topic,
                 "scan_topic": scan_topic,
                 "odom_topic": odom_topic,
-            }
+            },
         }
         total = sum(c.msgcount for c in img_conns)
         with DatasetWriter(out, out_rig, meta) as writer:
@@ -651,3 +679,18 @@ def export_bag(source: str | Path, out: str | Path, distro: str = "humble", prog
     if (source / "run.npz").is_file():
         return export_run_bag(source, out, distro, progress)
     raise InputError("neither a dataset (frames.jsonl) nor a navigation run (run.npz)", path=source)
+
+
+def bag_summary(bag: str | Path) -> dict[str, int]:
+    """Message count per topic of a bag (any format ``AnyReader`` opens), sorted by topic."""
+    from rosbags.highlevel import AnyReader
+
+    bag = Path(bag)
+    try:
+        with AnyReader([bag]) as reader:
+            counts: dict[str, int] = {}
+            for c in reader.connections:
+                counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+    except Exception as exc:  # rosbags raises several unrelated types for unreadable files
+        raise BagError(f"cannot open as a ROS 1 or ROS 2 bag ({exc})", path=bag) from exc
+    return dict(sorted(counts.items()))
