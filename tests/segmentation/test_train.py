@@ -124,3 +124,14 @@ def test_ddp_two_processes_keep_replicas_equal(dataset, tmp_path):
     assert metrics["ddp"]["replica_max_abs_diff"] == 0.0
     summary = json.loads(proc.stdout.strip().splitlines()[-1])  # rank 0 alone prints
     assert summary["epochs"] == 2
+
+
+def test_training_never_reads_ground_truth(dataset, tmp_path, monkeypatch):
+    from floorline.dataset import Dataset
+
+    def forbidden(self, frame_id):
+        raise AssertionError(f"training read gt of frame {frame_id}")
+
+    monkeypatch.setattr(Dataset, "gt", forbidden)
+    metrics = train(dataset, tmp_path / "run", replace(TINY, epochs=1), progress=False)
+    assert metrics["epochs"][0]["val_miou"] is not None  # validation ran, on the weak labels
