@@ -281,6 +281,7 @@ class PiecewiseJerkPathQP:
             },
         )
         self.last_x: np.ndarray | None = None
+        self.last_y: np.ndarray | None = None
 
     def bounds_vectors(
         self, l_bounds: tuple[np.ndarray, np.ndarray], init_state: tuple[float, float, float]
@@ -337,6 +338,8 @@ class PiecewiseJerkPathQP:
         ok = info.status_val in (SOLVED, SOLVED_INACCURATE)
         if ok:
             self.last_x = x
+            # Rows are not rescaled (only variables are), so OSQP's y is the dual of these rows.
+            self.last_y = np.asarray(res.y, dtype=float).copy()
         return QPResult(
             l=x[:n].copy(),
             dl=x[n : 2 * n].copy(),
