@@ -618,3 +618,34 @@ def test_cli_bad_input_is_one_line_exit_2(dataset: Path, tmp_path: Path) -> None
     assert res.exit_code == 2 and "not both" in res.stderr
     res = run_cli("export-bag", tmp_path / "missing", "--out", tmp_path / "b2")
     assert res.exit_code == 2 and "not found" in res.stderr
+
+
+def test_export_publishes_the_rectified_camera(tmp_path: Path) -> None:
+    # A rig with a lens model: the dataset's images are already rectified, so the bag's CameraInfo must
+    # carry zero distortion, and importing it again must not undistort a second time.
+    rig = small_rig()
+    rig = replace(rig, camera=replace(rig.camera, dist=DIST))
+    ds_path = tmp_path / "ds"
+    scan = wall_scan(rig, 2.0)
+    img = floor_image(rig, 2.0, 0)
+    with DatasetWriter(ds_path, rig) as w:
+        w.add(Frame(image=img, label=weak_label(scan, rig), scan=scan, world="w", pose=(0.0, 0.0, 0.0)))
+    bag = tmp_path / "b"
+    export_bag(ds_path, bag, progress=False)
+    with AnyReader([bag]) as r:
+        conn = next(c for c in r.connections if c.topic == "/camera/camera_info")
+        _, _, raw = next(iter(r.messages(connections=[conn])))
+        info = r.deserialize(raw, conn.msgtype)
+    assert not np.any(info.d)
+    # A bare .mcap file (without its metadata.yaml folder) opens too.
+    st = import_bag(
+        next(bag.glob("*.mcap")),
+        tmp_path / "back",
+        image_topic="/camera/image_raw",
+        scan_topic="/scan",
+        camera_info_topic="/camera/camera_info",
+        rig=rig,
+        progress=False,
+    )
+    assert st.undistorted is False
+    assert np.array_equal(Dataset.open(tmp_path / "back").image(0), img)

@@ -585,7 +585,9 @@ def export_dataset_bag(
     f = _MsgFactory(ts)
     bag = _BagOut(Path(out), ts)
     rate = rig.camera.rate_hz
-    cam = rig.camera.model()
+    # Dataset images are rectified (DESIGN §4.3): publish the undistorted camera, as camera.yaml does, or
+    # a consumer (import_bag among them) would undistort them a second time.
+    cam = rig.camera.model().undistorted()
     try:
         t0 = float(EXPORT_EPOCH_S)
         bag.write("/tf_static", "tf2_msgs/msg/TFMessage", t0, _static_tf(f, t0, rig), latched=True)
@@ -641,7 +643,7 @@ def export_run_bag(run: str | Path, out: str | Path, distro: str = "humble", pro
             t = t0 + float(plan_t[k])
             bag.write("/plan", "nav_msgs/msg/Path", t, f.path(t, plan_xy[a:b], plan_yaw[a:b]))
             n += 1
-        cam = rig.camera.model()
+        cam = rig.camera.model().undistorted()  # the simulator renders the undistorted pinhole image
         frames_dir = run / "frames"
         index = (
             json.loads((frames_dir / "index.json").read_text())
