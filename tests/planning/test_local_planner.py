@@ -1,0 +1,202 @@
+# ruff: noqa: E741  (``l`` is the Frenet lateral offset)
+"""Local planner: clearance in random feasible scenes, blocked scenes, stitching under flicker,
+fallbacks, bad perception and the dynamic weight."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from floorline.planning.frenet import frenet_to_cartesian
+from floorline.planning.local_planner import LocalPlanner, LocalPlannerConfig
+from floorline.planning.piecewise_jerk import QPResult
+from floorline.planning.reference_line import ReferenceLine
+
+
+def curved_line(seed: int) -> ReferenceLine:
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, 30.0, 31)
+    amp, wl = rng.uniform(0.0, 2.0), rng.uniform(8.0, 16.0)
+    return ReferenceLine.from_waypoints(np.column_stack([x, amp * np.sin(2 * np.pi * x / wl)]))
+
+
+def ring(center: np.ndarray, r: float, step: float = 0.04) -> np.ndarray:
+    a = np.arange(0.0, 2 * np.pi, step / r)
+    return center + r * np.column_stack([np.cos(a), np.sin(a)])
+
+
+def lane_scene(seed: int, ref: ReferenceLine) -> tuple[np.ndarray, callable]:
+    """Obstacle rings placed outside a 0.5 m half-width lane l_free(s) (a slow sine), so a corridor
+    with clearance ≥ 0.5 m always exists."""
+    rng = np.random.default_rng(seed + 100)
+    a, b, ph = rng.uniform(0.0, 0.8), rng.uniform(0.3, 0.6), rng.uniform(0, 2 * np.pi)
+
+    def l_free(s):
+        return a * np.sin(b * s + ph)
+
+    pts = []
+    for _ in range(10):
+        s = rng.uniform(2.0, 24.0)
+        r = rng.uniform(0.1, 0.35)
+        side = rng.choice([-1.0, 1.0])
+        l = l_free(s) + side * (0.5 + r + rng.uniform(0.0, 0.8))
+        pts.append(ring(frenet_to_cartesian(ref, s, l), r))
+    return np.concatenate(pts), l_free
+
+
+def densify(xy: np.ndarray, step: float = 0.02) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    u = np.arange(0.0, s[-1] + 1e-12, step)
+    return np.column_stack([np.interp(u, s, xy[:, 0]), np.interp(u, s, xy[:, 1])])
+
+
+def start_pose(ref: ReferenceLine, s: float = 0.0, l: float = 0.0) -> np.ndarray:
+    x, y = frenet_to_cartesian(ref, s, l)
+    return np.array([x, y, float(ref.interpolate(s)[2])])
+
+
+def advance(plan, k: int = 1) -> np.ndarray:
+    return np.array([plan.xy[k, 0], plan.xy[k, 1], plan.theta[k]])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_feasible_scenes_keep_the_radius(seed):
+    ref = curved_line(seed)
+    pts, _ = lane_scene(seed, ref)
+    cfg = LocalPlannerConfig()
+    planner = LocalPlanner(ref, cfg)
+    pose = start_pose(ref)
+    statuses = []
+    for _ in range(60):
+        plan = planner.plan(pose, pts)
+        statuses.append(plan.status)
+        if plan.drivable:
+            dense = densify(plan.xy)
+            d = np.min(np.linalg.norm(dense[:, None, :] - pts[None, :, :], axis=2))
+            assert d >= cfg.radius, (plan.status, d)
+            pose = advance(plan, 2)  # 0.4 m per cycle
+        if plan.s.size and plan.s[0] > ref.length - 1.0:
+            break
+    # A corridor exists, so the planner must actually drive, not stop.
+    assert all(s in ("ok", "stitched") for s in statuses), statuses
+
+
+def test_blocked_scene_reports_blocked_and_counts():
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [20.0, 0.0]]))
+    ys = np.arange(-3.0, 3.01, 0.04)
+    wall = np.column_stack([np.full_like(ys, 6.0), ys])
+    planner = LocalPlanner(ref)
+    pose = start_pose(ref)
+    for k in range(1, 4):
+        plan = planner.plan(pose, wall)
+        assert plan.status == "blocked"
+        assert plan.blocked_cycles == k == planner.blocked_cycles
+        assert not plan.drivable
+        # The path, if any, ends before the wall by at least the radius.
+        assert np.all(plan.xy[:, 0] <= 6.0 - planner.config.radius + 1e-9)
+    free = planner.plan(pose, np.empty((0, 2)))
+    assert free.status in ("ok", "stitched") and planner.blocked_cycles == 0
+
+
+def test_stitching_keeps_plans_continuous_under_flicker():
+    ref = curved_line(3)
+    obstacle = ring(frenet_to_cartesian(ref, 4.0, -0.1), 0.3)
+    planner = LocalPlanner(ref)
+    pose = start_pose(ref)
+    prev = planner.plan(pose, obstacle)
+    assert prev.status == "ok"
+    for k in range(12):
+        pose = advance(prev, 1)
+        pts = obstacle if k % 2 else np.empty((0, 2))  # the obstacle flickers
+        plan = planner.plan(pose, pts)
+        assert plan.status == "stitched"
+        # The new plan starts exactly on the previous one: same l and l′ at the robot's station.
+        s0 = plan.s[0]
+        assert abs(plan.l[0] - np.interp(s0, prev.s, prev.l)) < 1e-6
+        assert abs(plan.dl[0] - np.interp(s0, prev.s, prev.dl)) < 1e-6
+        assert np.linalg.norm(plan.xy[0] - pose[:2]) < 1e-6
+        prev = plan
+
+
+def test_robot_far_from_the_previous_plan_restarts_from_its_own_state():
+    ref = curved_line(1)
+    planner = LocalPlanner(ref)
+    first = planner.plan(start_pose(ref), np.empty((0, 2)))
+    assert first.status == "ok"
+    moved = start_pose(ref, 1.0, 0.6)
+    plan = planner.plan(moved, np.empty((0, 2)))
+    assert plan.status == "ok"
+    assert plan.l[0] == pytest.approx(0.6, abs=1e-6)
+
+
+def test_fallback_keeps_a_free_previous_plan_else_stops(monkeypatch):
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [20.0, 0.0]]))
+    planner = LocalPlanner(ref)
+    pose = start_pose(ref)
+    good = planner.plan(pose, np.empty((0, 2)))
+    assert good.status == "ok"
+
+    def failing(*args, **kwargs):
+        nan = np.full(planner.n, np.nan)
+        return QPResult(nan, nan, nan, "primal infeasible", 3, 40, 0.1)
+
+    monkeypatch.setattr(planner.qp, "solve", failing)
+    far = ring(np.array([5.0, 1.5]), 0.2)  # beside, not on, the previous path
+    kept = planner.plan(pose, far)
+    assert kept.status == "fallback_previous"
+    assert np.array_equal(kept.xy, good.xy)
+    on_path = ring(np.array([3.0, 0.0]), 0.2)
+    stopped = planner.plan(pose, on_path)
+    assert stopped.status == "stop" and stopped.xy.shape == (1, 2) and not stopped.drivable
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        None,
+        np.empty((0, 2)),
+        np.array([[np.nan, 1.0], [np.inf, 0.0]]),
+        np.full((5, 2), np.nan),
+        [],
+    ],
+)
+def test_bad_perception_never_raises(points):
+    ref = curved_line(2)
+    plan = LocalPlanner(ref).plan(start_pose(ref), points)
+    assert plan.status == "ok"
+
+
+def test_nan_rows_are_dropped_and_bad_shapes_stop():
+    ref = curved_line(4)
+    pts = ring(frenet_to_cartesian(ref, 3.0, 0.0), 0.3)
+    clean = LocalPlanner(ref).plan(start_pose(ref), pts)
+    noisy = LocalPlanner(ref).plan(start_pose(ref), np.concatenate([pts, np.full((7, 2), np.nan)]))
+    assert np.allclose(clean.xy, noisy.xy)
+    assert LocalPlanner(ref).plan(start_pose(ref), np.zeros((4, 3))).status == "stop"
+    assert LocalPlanner(ref).plan(np.array([np.nan, 0.0, 0.0]), pts).status == "stop"
+
+
+def test_dynamic_weight_grows_only_far_from_reference_and_obstacles():
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [20.0, 0.0]]))
+    cfg = LocalPlannerConfig()
+    far_pose = start_pose(ref, 0.0, 0.8)
+    free = LocalPlanner(ref, cfg).plan(far_pose, np.empty((0, 2)))
+    assert free.w_l == pytest.approx(cfg.weights.l * cfg.dynamic_gain)
+    near_pose = LocalPlanner(ref, cfg).plan(start_pose(ref, 0.0, 0.0), np.empty((0, 2)))
+    assert near_pose.w_l == pytest.approx(cfg.weights.l)
+    on_ref = ring(np.array([5.0, 0.0]), 0.2)  # an obstacle on the reference line
+    blocked_ref = LocalPlanner(ref, cfg).plan(far_pose, on_ref)
+    assert blocked_ref.w_l == pytest.approx(cfg.weights.l)
+    # With the higher weight the path gets back to the reference sooner.
+    plain = LocalPlanner(ref, LocalPlannerConfig(dynamic_gain=1.0)).plan(far_pose, np.empty((0, 2)))
+    assert np.sum(free.l**2) < np.sum(plain.l**2)
+
+
+def test_path_is_cut_at_the_goal():
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [4.0, 0.0]]))
+    ys = np.arange(-3.0, 3.01, 0.04)
+    wall = np.column_stack([np.full_like(ys, 4.6), ys])  # a wall 0.6 m behind the goal
+    plan = LocalPlanner(ref).plan(start_pose(ref), wall)
+    assert plan.status == "ok"
+    assert plan.s[-1] <= ref.length + 1e-9
