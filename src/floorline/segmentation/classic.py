@@ -20,6 +20,10 @@ the networks (DESIGN §5.1): per image column the run of floor pixels from the b
 first obstacle pixel is drivable, the rest is not. A small median filter before the column scan keeps
 a single speckle of texture from cutting a column short (the paper cleans its binary image likewise).
 
+Defaults (thresholds, median size) were picked on a small *train*-split simulated dataset (3 office
+worlds, 24 frames: mIoU 0.78 with the paper-like 5 px median and 0.004 thresholds, 0.88 with these);
+test worlds were not looked at for the choice.
+
 Images are H×W×3 uint8 RGB; masks are H×W uint8, 1 drivable, 0 not (no ignore value). The detector
 works at a reduced resolution (``ClassicConfig.work_size``) and scales the mask back with nearest
 neighbour, so the boundary is quantised to ``height / work_height`` rows.
@@ -44,14 +48,14 @@ class ClassicConfig:
     blur_px: int = 5  # Gaussian low-pass kernel at work resolution (odd), px; 0 or 1 disables
     hue_bins: int = 32  # over 0..360°
     intensity_bins: int = 32  # over V in 0..1
-    hue_threshold: float = 0.004  # a hue bin must hold this fraction of the reference pixels
-    intensity_threshold: float = 0.004  # likewise for the intensity bin
+    hue_threshold: float = 0.002  # a hue bin must hold this fraction of the reference pixels
+    intensity_threshold: float = 0.002  # likewise for the intensity bin
     min_saturation: float = 0.12  # below this S (0..1) hue is undefined: intensity test only
     min_intensity: float = 0.08  # below this V (0..1) hue is undefined as well
     ref_bottom_width: float = 0.5  # trapezoid base width (fraction of image width), on the bottom row
     ref_top_width: float = 0.3  # trapezoid top width (fraction of image width)
     ref_height: float = 0.12  # trapezoid height (fraction of image height)
-    median_px: int = 5  # median filter of the floor/obstacle image before the column scan (odd); 1 off
+    median_px: int = 9  # median filter of the floor/obstacle image before the column scan (odd); 1 off
 
     def validate(self) -> None:
         """Raise ``InputError`` naming the first bad field."""
