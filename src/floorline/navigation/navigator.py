@@ -48,6 +48,8 @@ class NavigatorConfig:
         goal_tolerance_m: success radius around the goal (m).
         pose_noise: 1-σ noise of the believed pose (m, m, rad).
         replan_after_blocked: consecutive blocked cycles that trigger a global replan.
+        turn_in_place_rad: without a drivable plan the robot turns on the spot towards the reference;
+            only cycles with a smaller heading error than this count as blocked.
         local_window_m: credible obstacles farther than this from the robot are not given to the planner.
         prior_walls_in_planner: give the prior map's wall points to the local planner too (the floor
             plan is known; perception then only has to find what the plan lacks).
@@ -59,6 +61,7 @@ class NavigatorConfig:
     goal_tolerance_m: float = 0.3
     pose_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
     replan_after_blocked: int = 4
+    turn_in_place_rad: float = 0.6
     local_window_m: float = 6.0
     prior_walls_in_planner: bool = True
     record_every: int = 0
@@ -220,6 +223,7 @@ class Navigator:
         collision = success = False
         frames = 0
         plan: LocalPlan | None = None
+        stuck = 0
         t = 0.0
         while t < cfg.max_time_s:
             pose_true = sim.pose().copy()
@@ -236,13 +240,22 @@ class Navigator:
             obstacles = self.planner_obstacles(pose)
             plan = self.planner.plan(pose, obstacles, v=self._speed)
             statuses[plan.status] = statuses.get(plan.status, 0) + 1
-            if plan.status in ("blocked", "stop") and self.planner.blocked_cycles >= cfg.replan_after_blocked:
+            heading_err = self._reference_heading_error(pose)
+            # Stuck: no drivable plan although the robot faces along the reference (a robot facing
+            # away first turns on the spot; that is no blockage).
+            if plan.status in ("blocked", "stop") and abs(heading_err) < cfg.turn_in_place_rad:
+                stuck += 1
+            else:
+                stuck = 0
+            if stuck >= cfg.replan_after_blocked:
+                stuck = 0
                 credible = self.occupancy.credible_points()
                 if self._replan(pose, credible):
                     events.append(
                         f"t={t:.1f}s: way blocked for {cfg.replan_after_blocked} cycles, global replan #{self.replans}"
                     )
                     plan = self.planner.plan(pose, self.planner_obstacles(pose), v=0.0)
+                    heading_err = self._reference_heading_error(pose)
                 else:
                     events.append(f"t={t:.1f}s: way blocked and no other route on the prior map")
             planning_ms.append((time.perf_counter() - t0) * 1e3)
@@ -263,7 +276,18 @@ class Navigator:
             for _ in range(n_ctrl):
                 p = sim.pose()
                 if track is None:
-                    v, w = 0.0, 0.0
+                    # No plan to follow: stand, and turn towards the reference (a disc robot turns
+                    # on the spot without touching anything).
+                    v = 0.0
+                    w = float(
+                        np.clip(
+                            -1.5 * heading_err,
+                            -self.rig.robot.max_yaw_rate_rps,
+                            self.rig.robot.max_yaw_rate_rps,
+                        )
+                    )
+                    if abs(heading_err) < 0.05:
+                        w = 0.0
                 else:
                     dist_goal = float(np.hypot(*(p[:2] - self.goal)))
                     v, w = self.controller.command(
@@ -339,6 +363,14 @@ class Navigator:
         if obs.note:
             events.append(f"t={t:.1f}s: {obs.note}")
         return obs
+
+    def _reference_heading_error(self, pose: NDArray[np.float64]) -> float:
+        """Robot yaw minus the reference line's heading at the robot's station (rad, wrapped)."""
+        from floorline.planning.frenet import cartesian_to_frenet
+
+        s, _ = cartesian_to_frenet(self.reference, np.asarray(pose[:2], dtype=float).reshape(1, 2))
+        _, _, theta, _ = self.reference.interpolate(float(np.clip(s[0], 0.0, self.reference.length)))
+        return float(wrap_angle(pose[2] - float(theta)))
 
     def _track_path(self, plan: LocalPlan | None) -> TrackPath | None:
         if plan is None or plan.status == "stop" or len(plan.xy) < 2:

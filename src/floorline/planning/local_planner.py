@@ -41,6 +41,7 @@ from floorline.planning.piecewise_jerk import (
     PathLimits,
     PathWeights,
     PiecewiseJerkPathQP,
+    QPResult,
 )
 from floorline.planning.reference_line import ReferenceLine
 from floorline.planning.rough_path import (
@@ -66,7 +67,8 @@ class LocalPlannerConfig:
     ``stitch_heading`` [rad]: stitching thresholds. ``latency_s``: the plan starts at
     ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it). ``goal_tolerance`` [m]:
     the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
-    ``goal_pin_min_m`` [m].
+    ``goal_pin_min_m`` [m]. ``relax_factor``: an infeasible QP is retried with the l′, l″ limits
+    times this (and the jerk limit times its square).
     """
 
     horizon: float = 10.0
@@ -90,6 +92,7 @@ class LocalPlannerConfig:
     latency_s: float = 0.0
     collision_substeps: int = 4
     goal_tolerance: float = 0.05
+    relax_factor: float = 3.0
     goal_pin_min_m: float = 1.0
 
     @property
@@ -156,6 +159,12 @@ class LocalPlanner:
         c = self.config
         self.n = c.stations
         self.qp = PiecewiseJerkPathQP(self.n, c.ds, c.weights, c.limits)
+        # A differential-drive robot can follow any curvature at low speed: when the comfortable
+        # limits leave no feasible path (an obstacle close ahead), a second workspace with the limits
+        # relaxed by ``relax_factor`` is tried before giving up. Both are set up once.
+        f = c.relax_factor
+        relaxed = PathLimits(dl=c.limits.dl * f, ddl=c.limits.ddl * f, dddl=c.limits.dddl * f * f)
+        self.qp_relaxed = PiecewiseJerkPathQP(self.n, c.ds, c.weights, relaxed) if f > 1 else None
         self._rough_cfg = c.rough_config()
         self._l_samples = lateral_samples(self._rough_cfg)
         self._ref_col = int(np.argmin(np.abs(self._l_samples)))
@@ -313,9 +322,15 @@ class LocalPlanner:
             ps, pl, pdl, pddl = self._prev_solution
             warm = np.concatenate([np.interp(stations, ps, a) for a in (pl, pdl, pddl)])
         res = self.qp.solve(bounds_t, init, w_l=w_l, warm_x=warm)
+        solved = res.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res.l))
+        if not solved and self.qp_relaxed is not None:
+            res2 = self.qp_relaxed.solve(bounds_t, init, w_l=w_l, warm_x=warm)
+            if res2.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res2.l)):
+                res = QPResult(res2.l, res2.dl, res2.ddl, res2.status, res2.status_val,
+                               res.iterations + res2.iterations, res.solve_ms + res2.solve_ms)  # fmt: skip
+                solved = True
         t4 = time.perf_counter()
         timings["qp"] = 1e3 * (t4 - t3)
-        solved = res.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res.l))
 
         # Output cut: at the goal, and before the blockage when blocked.
         keep = stations <= self.ref.length + 1e-9
