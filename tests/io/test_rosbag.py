@@ -444,6 +444,10 @@ def test_bad_inputs(tmp_path: Path) -> None:
         import_bag(
             bag, tmp_path / "o", image_topic="/cam/mono", scan_topic="/scan", rig=rig, distro="rolling"
         )
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("")
+    with pytest.raises(InputError, match="exists and is not empty"):
+        import_bag(bag, tmp_path / "full", image_topic="/cam/mono", scan_topic="/scan", rig=rig)
     wrong = replace(rig, camera=replace(rig.camera, width=320, height=240))
     with pytest.raises(BagError, match="disagrees with the calibration"):
         import_bag(

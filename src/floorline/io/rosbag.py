@@ -222,6 +222,10 @@ def import_bag(
         raise BagError("bag not found", path=bag)
     if not (tolerance_s > 0):
         raise InputError(f"must be positive, got {tolerance_s}", field="--tolerance")
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        # Checked before the bag is read: reading all scans of a long bag first would waste minutes.
+        raise InputError("output dataset exists and is not empty; choose a new folder", path=out)
     typestore = typestore_for(distro)
     paths = sorted(bag.glob("*.bag")) if bag.is_dir() and not (bag / "metadata.yaml").exists() else [bag]
     try:
