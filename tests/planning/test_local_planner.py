@@ -142,6 +142,8 @@ def test_fallback_keeps_a_free_previous_plan_else_stops(monkeypatch):
         return QPResult(nan, nan, nan, "primal infeasible", 3, 40, 0.1)
 
     monkeypatch.setattr(planner.qp, "solve", failing)
+    if getattr(planner, "qp_relaxed", None) is not None:  # the retry with relaxed limits fails too
+        monkeypatch.setattr(planner.qp_relaxed, "solve", failing)
     far = ring(np.array([5.0, 1.5]), 0.2)  # beside, not on, the previous path
     kept = planner.plan(pose, far)
     assert kept.status == "fallback_previous"

@@ -73,7 +73,8 @@ def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndar
             b = np.where(f >= 0.0, ta, b)
             with np.errstate(divide="ignore", invalid="ignore"):
                 tn = ta - f / fp
-            bad = ~(fp > 0.0) | ~(tn > a) | ~(tn < b)
+            # Non-strict: a converged step lands on the bracket end it just moved.
+            bad = ~(fp > 0.0) | ~(tn >= a) | ~(tn <= b)
             tn = np.where(bad, 0.5 * (a + b), tn)
             done = np.abs(tn - ta) <= tol
             ta = tn
