@@ -135,3 +135,22 @@ def test_training_never_reads_ground_truth(dataset, tmp_path, monkeypatch):
     monkeypatch.setattr(Dataset, "gt", forbidden)
     metrics = train(dataset, tmp_path / "run", replace(TINY, epochs=1), progress=False)
     assert metrics["epochs"][0]["val_miou"] is not None  # validation ran, on the weak labels
+
+
+def test_batchnorm_recalibration_is_the_plain_average(dataset):
+    from floorline.dataset import Dataset
+    from floorline.segmentation.data import SegmentationFrames
+    from floorline.segmentation.train import _Dist, recalibrate_batchnorm
+
+    ds = Dataset.open(dataset)
+    frames = SegmentationFrames(ds, [0, 1, 2, 3], (64, 48))
+    net = torch.nn.Sequential(torch.nn.BatchNorm2d(3))
+    net[0].running_mean.fill_(5.0)
+    net.eval()
+    recalibrate_batchnorm(net, frames, [0, 1, 2, 3], _Dist(), batch_size=2)
+    x = torch.stack([frames[i][0] for i in range(4)])
+    torch.testing.assert_close(net[0].running_mean, x.mean(dim=(0, 2, 3)))
+    # unbiased per-batch variances averaged over the two batches
+    want = torch.stack([x[:2].var(dim=(0, 2, 3)), x[2:].var(dim=(0, 2, 3))]).mean(0)
+    torch.testing.assert_close(net[0].running_var, want)
+    assert net[0].momentum == 0.1 and not net.training  # restored

@@ -208,6 +208,12 @@ class SegmentationFrames(TorchDataset):
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
 
+    def without_augmentation(self) -> SegmentationFrames:
+        """The same frames, un-augmented, sharing this one's cache."""
+        view = SegmentationFrames(self.dataset, self.ids, self.input_size, None, self.seed, self.cache)
+        view._cache = self._cache
+        return view
+
     def __len__(self) -> int:
         return len(self.ids)
 
