@@ -204,3 +204,23 @@ class Recorder(NullRecorder):
 def open_recorder(path: str | Path | None) -> NullRecorder:
     """A :class:`Recorder` writing ``path``, or a :class:`NullRecorder` when ``path`` is None."""
     return NullRecorder() if path is None else Recorder.open(path)
+
+
+def record_episode(path: str | Path, world: Any, rig: Any, result: Any) -> Path:
+    """Log a finished navigation episode (``EpisodeResult``) to ``path`` (.rrd): the recorded camera
+    frames with their masks, the poses along the trajectory, every local plan, the reference line and
+    the final occupancy map. Needs ``floorline[rerun]``."""
+    rec = Recorder.open(path)
+    with rec:
+        rec.log_path(0.0, "reference", result.reference_xy)
+        for t, pose in zip(result.traj_t[::5], result.trajectory[::5], strict=False):
+            rec.log_pose(float(t), pose)
+        for t, xy, _ in result.plans:
+            rec.log_path(float(t), "local_plan", xy)
+        for fr in result.recorded:
+            if fr.rgb is not None:
+                rec.log_frame(float(fr.t), fr.rgb, fr.mask)
+        occ = result.occupancy
+        t_end = float(result.traj_t[-1]) if len(result.traj_t) else 0.0
+        rec.log_occupancy(t_end, occ.probability(), occ.origin, occ.resolution)
+    return Path(path)

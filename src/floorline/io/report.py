@@ -206,3 +206,130 @@ def write_navigation_report(
     write_run_npz(out / "run.npz", result, result.plans)
     paths["arrays"] = str(out / "run.npz")
     return paths
+
+
+# ----------------------------------------------------------------------------------------------
+# planning figures (``floorline plan``), after the paper's Figs. 5, 7 and 9
+# ----------------------------------------------------------------------------------------------
+def plot_global_reference(path: str | Path, world: Any, astar_xy: NDArray[np.float64], smoothed_xy: NDArray[np.float64],
+                          reference_xy: NDArray[np.float64], grid: Any) -> Path:  # fmt: skip
+    """Fig. 5: the 1 m planning grid, A* points, mean-filtered points and the cubic-spline reference."""
+    from floorline.worlds.topview import draw_world
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 7))
+    try:
+        draw_world(world, ax)
+        blocked = np.asarray(grid.blocked, dtype=float)
+        ny, nx = blocked.shape
+        ox, oy = grid.origin
+        r = grid.resolution
+        ax.imshow(np.ma.masked_where(blocked < 0.5, blocked), origin="lower", cmap="Greys", alpha=0.35, vmin=0, vmax=1,
+                  extent=(ox, ox + nx * r, oy, oy + ny * r), zorder=1)  # fmt: skip
+        ax.plot(
+            astar_xy[:, 0], astar_xy[:, 1], "s--", ms=6, color="#d62728", lw=1, zorder=6, label="A* points"
+        )
+        ax.plot(
+            smoothed_xy[:, 0], smoothed_xy[:, 1], "o", ms=5, color="#9467bd", zorder=6, label="mean-filtered"
+        )
+        ax.plot(
+            reference_xy[:, 0], reference_xy[:, 1], "-", color="#ff7f0e", lw=2, zorder=6, label="cubic spline"
+        )
+        ax.legend(loc="upper right", fontsize=8)
+        ax.set_title(
+            f"{world.name}: global reference on the {r:g} m prior grid (blocked cells grey)", fontsize=9
+        )
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def plot_obstacles_and_map(
+    path: str | Path, world: Any, points_xy: NDArray[np.float64], occupancy: Any
+) -> Path:
+    """Fig. 7: (a) key obstacle points in the world frame, (b) the probabilistic occupancy map."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
+    try:
+        x0, y0, x1, y1 = world.bounds()
+        ax = axes[0]
+        if len(points_xy):
+            ax.plot(points_xy[:, 0], points_xy[:, 1], ".", ms=1.5, color="black")
+        ax.set_title(f"(a) key obstacle points, world frame ({len(points_xy)} points)", fontsize=9)
+        prob = occupancy.probability()
+        ox, oy = occupancy.origin
+        res = occupancy.resolution
+        h, w = prob.shape
+        im = axes[1].imshow(prob, origin="lower", cmap="magma_r", vmin=0, vmax=1,
+                            extent=(ox, ox + w * res, oy, oy + h * res))  # fmt: skip
+        fig.colorbar(im, ax=axes[1], label="P(occupied)")
+        axes[1].set_title(
+            f"(b) occupancy map, {res:g} m cells; credible above p = {occupancy.config.threshold_prob:g}",
+            fontsize=9,
+        )
+        for a in axes:
+            a.set_xlim(x0 - 0.5, x1 + 0.5)
+            a.set_ylim(y0 - 0.5, y1 + 0.5)
+            a.set_aspect("equal")
+            a.set_xlabel("x [m]")
+            a.set_ylabel("y [m]")
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def plot_local_plan(path: str | Path, reference: Any, pose: NDArray[np.float64], plan: Any,
+                    obstacles_xy: NDArray[np.float64], radius_m: float) -> Path:  # fmt: skip
+    """Fig. 9: (a) rough path and lateral bounds in the Frenet frame, (b) the optimised path in the map."""
+    from floorline.planning.frenet import cartesian_to_frenet, frenet_to_cartesian
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(14, 5.5))
+    try:
+        s_r, l_r = plan.rough
+        lo, hi = plan.bounds
+        ax = axes[0]
+        if len(obstacles_xy):
+            so, lo_ = cartesian_to_frenet(reference, obstacles_xy)
+            near = (so >= s_r[0] - 1) & (so <= s_r[-1] + 1) & (np.abs(lo_) < 3)
+            ax.plot(so[near], lo_[near], ".", ms=3, color="black", label="obstacle points")
+        ax.plot(s_r, l_r, "o", ms=3, color="#d62728", label="rough path (DP)")
+        ax.plot(s_r, hi, "-", color="#8c564b", label="upper bound")
+        ax.plot(s_r, lo, "-", color="#2ca02c", label="lower bound")
+        ax.plot(plan.s, plan.l, "-", color="#e6b800", lw=2.5, label="optimised (QP)")
+        ax.set_xlabel("s [m]")
+        ax.set_ylabel("l [m] (left +)")
+        ax.set_title(
+            f"(a) Frenet frame: status {plan.status}, {plan.qp_iterations} OSQP iterations", fontsize=9
+        )
+        ax.legend(fontsize=7, loc="upper right")
+        ax = axes[1]
+        ax.plot(reference.xy[:, 0], reference.xy[:, 1], "-", color="#ff7f0e", lw=1, label="reference")
+        if len(obstacles_xy):
+            ax.plot(obstacles_xy[:, 0], obstacles_xy[:, 1], ".", ms=2, color="black", label="obstacle points")
+        up = frenet_to_cartesian(reference, s_r, hi)
+        dn = frenet_to_cartesian(reference, s_r, lo)
+        ax.plot(up[:, 0], up[:, 1], "-", color="#8c564b")
+        ax.plot(dn[:, 0], dn[:, 1], "-", color="#2ca02c")
+        ax.plot(plan.xy[:, 0], plan.xy[:, 1], "-", color="#e6b800", lw=2.5, label="optimised path")
+        ax.add_patch(plt.Circle((pose[0], pose[1]), radius_m, fc="#1f77b4", alpha=0.5))
+        span = max(
+            np.ptp(plan.xy[:, 0]) if len(plan.xy) else 1.0,
+            np.ptp(plan.xy[:, 1]) if len(plan.xy) else 1.0,
+            4.0,
+        )
+        cx, cy = plan.xy.mean(axis=0) if len(plan.xy) else pose[:2]
+        ax.set_xlim(cx - span / 1.6, cx + span / 1.6)
+        ax.set_ylim(cy - span / 1.6, cy + span / 1.6)
+        ax.set_aspect("equal")
+        ax.set_title("(b) map frame", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)

@@ -54,6 +54,7 @@ class NavigatorConfig:
         prior_walls_in_planner: give the prior map's wall points to the local planner too (the floor
             plan is known; perception then only has to find what the plan lacks).
         record_every: keep every k-th camera frame for the report (0: none).
+        keep_plans: keep every cycle's LocalPlan (with the pose and the obstacle points the planner got).
     """
 
     max_time_s: float = 120.0
@@ -65,6 +66,7 @@ class NavigatorConfig:
     local_window_m: float = 6.0
     prior_walls_in_planner: bool = True
     record_every: int = 0
+    keep_plans: bool = False
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
     planner: LocalPlannerConfig | None = None
 
@@ -107,6 +109,10 @@ class EpisodeResult:
     traj_t: NDArray[np.float64]
     commands: NDArray[np.float64]
     plans: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]
+    cycles: list[dict[str, Any]] = field(default_factory=list)
+    local_plans: list[tuple[NDArray[np.float64], LocalPlan, NDArray[np.float64] | None]] = field(
+        default_factory=list
+    )
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (DESIGN §7 ``navigate``)."""
@@ -224,6 +230,8 @@ class Navigator:
         frames = 0
         plan: LocalPlan | None = None
         stuck = 0
+        cycles: list[dict[str, Any]] = []
+        local_plans: list[tuple[NDArray[np.float64], LocalPlan, NDArray[np.float64] | None]] = []
         t = 0.0
         while t < cfg.max_time_s:
             pose_true = sim.pose().copy()
@@ -233,8 +241,10 @@ class Navigator:
             pose = self.believed_pose(pose_true)
             obs = self._perceive(sim, pose, events, t)
             frames += 1
+            t_occ = time.perf_counter()
             if obs.rays is not None:
                 self.occupancy.update(obs.rays)
+            occupancy_ms = (time.perf_counter() - t_occ) * 1e3
             perception_ms.append(obs.ms)
             t0 = time.perf_counter()
             obstacles = self.planner_obstacles(pose)
@@ -261,6 +271,17 @@ class Navigator:
             planning_ms.append((time.perf_counter() - t0) * 1e3)
             if plan is not None and len(plan.xy):
                 plans.append((t, plan.xy.copy(), plan.theta.copy()))
+            cycles.append(
+                {
+                    "t": t,
+                    "status": plan.status,
+                    "occupancy": occupancy_ms,
+                    **{k: plan.timings.get(k, float("nan")) for k in ("rough_path", "bounds", "qp", "total")},
+                    "qp_iterations": plan.qp_iterations,
+                }
+            )
+            if cfg.keep_plans:
+                local_plans.append((pose.copy(), plan, obstacles))
             if cfg.record_every and (frames - 1) % cfg.record_every == 0:
                 recorded.append(
                     RecordedFrame(
@@ -339,6 +360,8 @@ class Navigator:
             traj_t=np.asarray(traj_t),
             commands=np.asarray(commands),
             plans=plans,
+            cycles=cycles,
+            local_plans=local_plans,
         )
 
     def shortest_path(self, sim: Any) -> float:
