@@ -106,3 +106,13 @@ def test_bad_input_exits_2_with_one_line(trained, tmp_path, args, needle):
     assert res.exit_code == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], res.stderr
+
+
+def test_resume_checks_only_the_options_given(trained):
+    _, ds, run, _ = trained
+    # defaults (e.g. --epochs 20) are not a change: the finished run resumes to nothing left to do
+    res = _run("train", ds, "--model", "fast", "--threads", "1", "--out", run, "--resume", "--json")
+    assert res.exit_code == 0, res.stderr
+    assert json.loads(res.stdout)["epochs"] == 3
+    res = _run("train", ds, "--model", "fast", "--epochs", "5", "--out", run, "--resume")
+    assert res.exit_code == 2 and "epochs=3" in res.stderr

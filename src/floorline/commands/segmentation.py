@@ -106,7 +106,23 @@ def train(
     config.validate()  # an unknown model or bad number fails before the dataset is read
     if not dataset.is_dir():
         raise InputError("dataset folder not found", path=dataset)
-    metrics = run_train(dataset, out, config, resume=resume, progress=True)
+    if resume:
+        # only what the user typed is checked against the stored run; defaults are not a change
+        ctx = click.get_current_context()
+        names = {
+            "model_name": "model", "width": "width", "input_size": "input_size", "epochs": "epochs",
+            "batch_size": "batch_size", "lr": "lr", "schedule": "schedule", "weight_decay": "weight_decay",
+            "val_fraction": "val_fraction", "seed": "seed", "threads": "threads", "no_augment": "augment",
+        }  # fmt: skip
+        full = config.to_dict()
+        given = {
+            key: full[key]
+            for param, key in names.items()
+            if ctx.get_parameter_source(param) is not click.core.ParameterSource.DEFAULT
+        }
+        metrics = run_train(dataset, out, given, resume=True, progress=True)
+    else:
+        metrics = run_train(dataset, out, config, progress=True)
     if int(os.environ.get("RANK", "0")) != 0:
         return  # under torchrun only rank 0 reports
     summary = {

@@ -287,7 +287,7 @@ def _model_kwargs(config: TrainConfig) -> dict[str, Any]:
     return kw
 
 
-def _load_resume(out: Path, config: TrainConfig | None) -> dict[str, Any]:
+def _load_resume(out: Path, given: dict[str, Any]) -> dict[str, Any]:
     from floorline.segmentation.models import load_checkpoint
 
     path = out / "last.pt"
@@ -298,21 +298,28 @@ def _load_resume(out: Path, config: TrainConfig | None) -> dict[str, Any]:
     if not isinstance(state, dict):
         raise InputError("checkpoint holds no training state (not a last.pt of a training run)", path=path)
     state = dict(state, state_dict=ckpt["state_dict"])
-    stored = TrainConfig.from_dict(state["train_config"])
-    if config is not None:
-        for key in ("model", "width", "input_size", "epochs", "batch_size", "seed", "schedule"):
-            given, saved = getattr(config, key), getattr(stored, key)
-            if given is not None and given != saved:
-                raise InputError(
-                    f"run was started with {key}={saved!r}, resume got {given!r}", path=path, field=key
-                )
+    stored = TrainConfig.from_dict(state["train_config"]).to_dict()
+    for key, value in given.items():
+        if key in RESUME_MAY_CHANGE or value is None:
+            continue
+        if key in ("input_size",):
+            value = list(value)
+        if key in ("augment",) and value is not None and not isinstance(value, dict):
+            value = asdict(value)
+        if value != stored[key]:
+            raise InputError(
+                f"run was started with {key}={stored[key]!r}, resume got {value!r}", path=path, field=key
+            )
     return state
+
+
+RESUME_MAY_CHANGE = ("threads", "cache")
 
 
 def train(
     dataset: Any,
     out: str | Path,
-    config: TrainConfig | None = None,
+    config: TrainConfig | dict[str, Any] | None = None,
     *,
     resume: bool = False,
     progress: bool = True,
@@ -321,7 +328,8 @@ def train(
     """Train on ``dataset`` (a ``floorline.dataset.Dataset`` or a folder) into run folder ``out``.
 
     With ``resume`` the run continues after the epoch stored in ``out/last.pt``, with that run's
-    config (a ``config`` given as well must agree on model, size, epochs, batch, seed and schedule).
+    config; a ``config`` given as well (a ``TrainConfig``, or a dict of just the options the user set)
+    must agree with it except for ``threads`` and ``cache``.
     ``on_epoch(record)`` is called on every rank after each epoch's checkpoint is written (an
     exception raised there stops the run as an interruption would). Returns the ``metrics.json``
     content. Under data parallelism every rank returns it; only rank 0
@@ -334,10 +342,13 @@ def train(
         dataset = Dataset.open(dataset)
     state = None
     if resume:
-        state = _load_resume(out, config)
+        given = config.to_dict() if isinstance(config, TrainConfig) else dict(config or {})
+        state = _load_resume(out, given)
         saved = TrainConfig.from_dict(state["train_config"])
         # runtime-only settings may change on resume
-        config = replace(saved, threads=config.threads if config else saved.threads)
+        config = replace(saved, **{k: given[k] for k in RESUME_MAY_CHANGE if given.get(k) is not None})
+    if isinstance(config, dict):
+        config = TrainConfig.from_dict(config)
     config = config or TrainConfig()
     config.validate()
     if not resume and (out / "last.pt").exists():
