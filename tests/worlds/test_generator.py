@@ -112,3 +112,13 @@ def test_bad_arguments():
         generate_world("home", 0, "val")
     with pytest.raises(WorldError, match="seed"):
         generate_world("home", -1, "train")
+
+
+def test_uniform_helper_handles_rooms_narrower_than_the_margins() -> None:
+    import numpy as np
+
+    from floorline.worlds.generator import _u
+
+    rng = np.random.default_rng(0)
+    assert _u(rng, 2.0, 1.0) == 1.5  # was ValueError: high - low < 0 (a narrow room in a generated home)
+    assert 1.0 <= _u(rng, 1.0, 2.0) <= 2.0

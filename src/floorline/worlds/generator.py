@@ -436,6 +436,9 @@ def generated_asset_dir(name: str) -> Path:
 # objects
 # ----------------------------------------------------------------------------------------------
 def _u(rng: np.random.Generator, a: float, b: float, nd: int = 2) -> float:
+    """Uniform in [a, b]; an empty range (a room narrower than the margins) gives its midpoint."""
+    if b < a:
+        a = b = 0.5 * (a + b)
     return round(float(rng.uniform(a, b)), nd)
 
 

@@ -1,0 +1,160 @@
+"""Navigation benchmark (DESIGN §6): episodes on unseen (test-split) worlds, per perception mode.
+
+Episode ``i`` of a run with seed ``S`` is the world ``generate_world(style_i, S + i, "test")`` with the
+styles taken in turn (office, home, corridor), so every mode drives exactly the same worlds. Per mode:
+success and collision rates, SPL (Anderson et al. 2018), path length over the shortest collision-free
+path (successful episodes), minimum clearance (robot disc to the nearest surface; the minimum over
+episodes and the median), time to goal (successful episodes), perception and planning ms per frame.
+
+Episodes run in ``workers`` processes (spawned: each loads its own model and GL context). Failed
+episodes of the camera modes can keep their report folders (``keep_failures``) with the frames that
+show what went wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+STYLES = ("office", "home", "corridor")
+
+_PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    index: int
+    style: str
+    seed: int
+    mode: str
+    model: str | None
+    max_time_s: float
+    failures_dir: str | None
+
+
+def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None, max_time_s: float,
+                  failures_dir: str | None) -> list[EpisodeSpec]:  # fmt: skip
+    """The episodes of a run: the same worlds for every mode."""
+    return [
+        EpisodeSpec(i, STYLES[i % len(STYLES)], seed + i, mode, model, max_time_s, failures_dir)
+        for i in range(episodes)
+        for mode in modes
+    ]
+
+
+def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
+    """Run one episode (in a worker process); returns its summary row."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from floorline.navigation.episode import run_world
+    from floorline.navigation.perception import make_perception
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    rig = RigConfig()
+    world = generate_world(spec.style, spec.seed, "test")
+    key = (spec.mode, spec.model)
+    if key not in _PERCEPTION_CACHE:
+        _PERCEPTION_CACHE[key] = make_perception(spec.mode, rig, model=spec.model, threads=1)
+    keep = spec.failures_dir is not None and spec.mode in ("model", "classic", "oracle")
+    result = run_world(world, rig, spec.mode, max_time_s=spec.max_time_s, seed=spec.seed,
+                       record_every=5 if keep else 0, perception=_PERCEPTION_CACHE[key])  # fmt: skip
+    row = result.summary()
+    row.update({"index": spec.index, "world": world.name, "mode": spec.mode, "style": spec.style})
+    row.pop("events", None)
+    if keep and not result.success:
+        from floorline.io.report import write_navigation_report
+
+        folder = Path(spec.failures_dir) / f"{spec.mode}-{world.name}"
+        write_navigation_report(folder, world, rig, result, spec.mode)
+        row["report"] = str(folder)
+        row["events"] = result.events[:20]
+    return row
+
+
+def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per-mode figures from the episode rows."""
+    out: dict[str, dict[str, Any]] = {}
+    for mode in dict.fromkeys(r["mode"] for r in rows):
+        rs = [r for r in rows if r["mode"] == mode]
+        ok = [r for r in rs if r["success"]]
+        ratio = [r["path_length_m"] / r["shortest_path_m"] for r in ok if r["shortest_path_m"] > 0]
+        clear = [r["min_clearance_m"] for r in rs if math.isfinite(r["min_clearance_m"])]
+        per = [r["perception_ms"]["median"] for r in rs if r["perception_ms"]["median"] is not None]
+        pla = [r["planning_ms"]["median"] for r in rs if r["planning_ms"]["median"] is not None]
+        out[mode] = {
+            "episodes": len(rs),
+            "success_pct": 100.0 * len(ok) / len(rs),
+            "collision_pct": 100.0 * sum(r["collision"] for r in rs) / len(rs),
+            "timeout_pct": 100.0 * sum(r["timeout"] for r in rs) / len(rs),
+            "spl": float(np.mean([r["spl"] for r in rs])),
+            "path_ratio": float(np.mean(ratio)) if ratio else None,
+            "min_clearance_m": float(np.min(clear)) if clear else None,
+            "median_min_clearance_m": float(np.median(clear)) if clear else None,
+            "time_to_goal_s": float(np.mean([r["time_s"] for r in ok])) if ok else None,
+            "perception_ms": float(np.median(per)) if per else None,
+            "planning_ms": float(np.median(pla)) if pla else None,
+            "failures": [r["world"] for r in rs if not r["success"]],
+        }
+    return out
+
+
+def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None = "default", workers: int = 1,
+                  max_time_s: float = 120.0, out_dir: str | Path | None = None, progress: bool = True
+                  ) -> dict[str, Any]:  # fmt: skip
+    """Run every (episode, mode) pair; write ``episodes.jsonl`` and ``summary.json`` under ``out_dir``."""
+    from tqdm import tqdm
+
+    failures = str(Path(out_dir) / "failures") if out_dir is not None else None
+    specs = episode_specs(episodes, seed, modes, model, max_time_s, failures)
+    rows: list[dict[str, Any]] = []
+    bar = tqdm(total=len(specs), desc="episodes", unit="ep", disable=not progress)
+    if workers <= 1:
+        for spec in specs:
+            rows.append(run_spec(spec))
+            bar.update(1)
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(run_spec, s) for s in specs]
+            for f in as_completed(futures):
+                rows.append(f.result())
+                bar.update(1)
+    bar.close()
+    rows.sort(key=lambda r: (modes.index(r["mode"]), r["index"]))
+    result = {"episodes": episodes, "seed": seed, "modes": modes, "model": model, "per_mode": aggregate(rows)}
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        with open(out / "episodes.jsonl", "w") as fh:
+            for r in rows:
+                fh.write(json.dumps(r) + "\n")
+        (out / "summary.json").write_text(json.dumps(result, indent=2))
+    result["rows"] = rows
+    return result
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The per-mode table for BENCHMARKS.md."""
+
+    def f(v: Any, fmt: str) -> str:
+        return "–" if v is None else format(v, fmt)
+
+    lines = [
+        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m | time to goal s | perception ms | planning ms |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for mode, m in result["per_mode"].items():
+        lines.append(
+            f"| {mode} | {m['episodes']} | {m['success_pct']:.0f} | {m['collision_pct']:.0f} | {m['spl']:.3f} | "
+            f"{f(m['path_ratio'], '.3f')} | {f(m['min_clearance_m'], '.3f')} / {f(m['median_min_clearance_m'], '.3f')} | "
+            f"{f(m['time_to_goal_s'], '.1f')} | {f(m['perception_ms'], '.1f')} | {f(m['planning_ms'], '.1f')} |"
+        )
+    return "\n".join(lines)

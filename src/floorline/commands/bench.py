@@ -1,0 +1,112 @@
+"""``floorline bench segmentation|planner|navigation``: the measured tables of BENCHMARKS.md."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+
+@click.group()
+def bench() -> None:
+    """Benchmarks (timings and quality); each prints a Markdown table and, with --json, one JSON object."""
+
+
+@bench.command()
+@click.option(
+    "--cycles", type=click.IntRange(min=10), default=200, show_default=True, help="Planning cycles."
+)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def planner(cycles: int, seed: int, as_json: bool) -> None:
+    """Per-stage planner times at a 10 m horizon, Δs = 0.2 m, beside a cold Apollo-style OSQP solve."""
+    from floorline.bench.planner_timing import markdown_section, run_planner_benchmark
+
+    result = run_planner_benchmark(cycles=cycles, seed=seed)
+    if as_json:
+        click.echo(json.dumps(result))
+    else:
+        click.echo(markdown_section(result, f"floorline bench planner --cycles {cycles} --seed {seed}"))
+
+
+@bench.command()
+@click.option(
+    "--episodes",
+    type=click.IntRange(min=1),
+    default=30,
+    show_default=True,
+    help="Worlds (episodes per mode).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="First world seed (test split).")
+@click.option(
+    "--modes", default="model,classic,oracle,lidar,blind", show_default=True, help="Comma-separated modes."
+)
+@click.option("--model", default="default", show_default=True, help="Model for the model mode.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Processes.")
+@click.option(
+    "--max-time",
+    type=click.FloatRange(min=1.0),
+    default=120.0,
+    show_default=True,
+    help="Time limit per episode (s).",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Folder: episodes.jsonl, summary.json, failures/.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def navigation(episodes, seed, modes, model, workers, max_time, out_dir, as_json) -> None:
+    """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
+    from floorline.bench.navigation import markdown_table, run_benchmark
+    from floorline.errors import InputError
+    from floorline.navigation.perception import MODES
+
+    mode_list = [m.strip() for m in modes.split(",") if m.strip()]
+    bad = [m for m in mode_list if m not in MODES]
+    if bad or not mode_list:
+        raise InputError(f"unknown mode(s) {bad} (valid: {', '.join(MODES)})", field="--modes")
+    result = run_benchmark(episodes, seed, mode_list, model=model, workers=workers, max_time_s=max_time,
+                           out_dir=out_dir, progress=not as_json)  # fmt: skip
+    if as_json:
+        result.pop("rows", None)
+        click.echo(json.dumps(result))
+    else:
+        click.echo(markdown_table(result))
+
+
+@bench.command()
+@click.option(
+    "--dataset",
+    "dataset_path",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="Test-split dataset (unseen worlds).",
+)
+@click.option("--models", default="fast=default", show_default=True,
+              help="Comma list NAME=MODEL (MODEL: run folder, .pt, .onnx, default, init:ARCH[@W]); 'classic' is added.")  # fmt: skip
+@click.option(
+    "--runs", type=click.IntRange(min=3), default=20, show_default=True, help="Timed runs per backend."
+)
+@click.option(
+    "--frames", type=click.IntRange(min=1), default=None, help="Evaluate on at most this many frames."
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def segmentation(dataset_path, models, runs, frames, as_json) -> None:
+    """The paper's table: parameters, ms per 640×480 frame (torch, onnxruntime), meanIoU, boundary error."""
+    from floorline.bench.segmentation_table import markdown_table, run_segmentation_table
+
+    specs = []
+    for item in models.split(","):
+        if not item.strip():
+            continue
+        name, _, spec = item.partition("=")
+        specs.append((name.strip(), (spec or name).strip()))
+    result = run_segmentation_table(dataset_path, specs, runs=runs, max_frames=frames)
+    if as_json:
+        click.echo(json.dumps(result))
+    else:
+        click.echo(markdown_table(result))
