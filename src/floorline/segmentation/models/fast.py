@@ -16,7 +16,7 @@ capacity where the boundary is decided:
 - a 1×1 classifier; the base class upsamples the logits bilinearly to the frame, which places the
   boundary with sub-pixel precision where the logits cross.
 
-Width 1.0 has about 0.35 M parameters; ``width`` scales every channel count.
+Width 1.0 has 0.375 M parameters (1.5: 0.82 M); ``width`` scales every channel count.
 """
 
 from __future__ import annotations
