@@ -310,10 +310,12 @@ class Navigator:
                     if abs(heading_err) < 0.05:
                         w = 0.0
                 else:
-                    dist_goal = float(np.hypot(*(p[:2] - self.goal)))
-                    v, w = self.controller.command(
-                        self.believed_pose(p), track, clearance_m=sim.clearance(), dist_to_goal_m=dist_goal
-                    )
+                    belief = self.believed_pose(p)
+                    dist_goal = float(np.hypot(*(belief[:2] - self.goal)))
+                    # Clearance as the robot knows it (its map and the floor plan), never the simulator's.
+                    known = obstacles
+                    clear = float(np.min(np.hypot(*(known - belief[:2]).T))) if len(known) else math.inf
+                    v, w = self.controller.command(belief, track, clearance_m=clear, dist_to_goal_m=dist_goal)
                 self._speed = v
                 collided = sim.step(v, w, ctrl_dt)
                 t += ctrl_dt

@@ -1,0 +1,125 @@
+"""Closed-loop episodes in small worlds (simulator in the loop)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from floorline.navigation.episode import load_inputs, run_world
+from floorline.navigation.navigator import Navigator, NavigatorConfig
+from floorline.navigation.perception import LidarPerception, OraclePerception
+from floorline.sim import Simulator
+
+
+@pytest.mark.parametrize("mode", ["oracle", "lidar"])
+def test_reaches_goal_around_an_unseen_obstacle(room_box, mode) -> None:
+    world, rig = load_inputs(room_box, None)
+    result = run_world(world, rig, mode, max_time_s=40.0)
+    assert result.success, result.summary()
+    assert not result.collision
+    assert result.min_clearance_m > 0.0
+    # The box sits on the straight line from start to goal: the robot must have swerved around it.
+    box_xy = np.array(world.obstacles[0].pose[:2])
+    d = np.hypot(*(result.trajectory[:, :2] - box_xy).T)
+    assert d.min() > 0.25 + rig.robot.radius_m - 0.02  # box half-diagonal is 0.354; its side 0.25
+    assert result.shortest_path_m <= result.path_length_m + 1e-6 or result.spl <= 1.0
+    assert 0.0 < result.spl <= 1.0
+
+
+def test_blind_robot_cannot_avoid_what_the_plan_lacks(room_box) -> None:
+    world, rig = load_inputs(room_box, None)
+    result = run_world(world, rig, "blind", max_time_s=40.0)
+    assert result.collision and not result.success
+
+
+def test_blocked_route_triggers_global_replan_and_the_other_way(two_routes) -> None:
+    world, rig = load_inputs(two_routes, None)
+    sim = Simulator(world, rig, seed=0)
+    try:
+        nav = Navigator(world, rig, LidarPerception(rig), NavigatorConfig(max_time_s=90.0))
+        first = nav.reference.xy.copy()
+        assert first[:, 1].max() < 2.8  # A* on the prior map takes the short, lower way
+        result = nav.run(sim)
+    finally:
+        sim.close()
+    assert result.replans >= 1, result.summary()
+    assert any("global replan" in e for e in result.events)
+    assert result.success and not result.collision, result.summary()
+    assert result.trajectory[:, 1].max() > 4.8  # it went round the block by the upper corridor
+
+
+class FlakySensors:
+    """Wraps the simulator: some frames are dropped or black, some scans all-inf."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.calls = 0
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+    def render(self):
+        self.calls += 1
+        frame = self.sim.render()
+        if self.calls % 7 == 3:
+            return None
+        if self.calls % 7 == 5:
+            return type(frame)(rgb=np.zeros_like(frame.rgb), floor=np.zeros_like(frame.floor))
+        return frame
+
+    def scan(self):
+        self.calls += 1
+        r = self.sim.scan()
+        return np.full_like(r, np.inf) if self.calls % 5 == 0 else r
+
+
+def test_survives_dropped_and_black_frames_and_empty_scans(room_box) -> None:
+    from floorline.navigation.perception import SegmenterPerception
+
+    world, rig = load_inputs(room_box, None)
+
+    class GroundTruthSegmenter:
+        """Stands in for a network: the mask from the frame itself (black frames are caught before)."""
+
+        def __init__(self) -> None:
+            self.sim = None
+
+        def predict(self, rgb):
+            from floorline.labeling.ground_truth import ground_truth_mask
+
+            return ground_truth_mask(self.sim.render().floor)
+
+    seg = GroundTruthSegmenter()
+    sim = Simulator(world, rig, seed=0)
+    seg.sim = sim
+    try:
+        flaky = FlakySensors(sim)
+        nav = Navigator(world, rig, SegmenterPerception(rig, seg, name="model"), NavigatorConfig(max_time_s=40.0))
+        result = nav.run(flaky)
+        events = " ".join(result.events)
+        assert "dropped frame" in events and "black or uniform frame" in events
+        assert result.success and not result.collision, result.summary()
+
+        flaky2 = FlakySensors(sim)
+        nav2 = Navigator(world, rig, LidarPerception(rig), NavigatorConfig(max_time_s=40.0))
+        result2 = nav2.run(flaky2)
+        assert "all-inf scan" in " ".join(result2.events)
+        assert result2.success and not result2.collision, result2.summary()
+    finally:
+        sim.close()
+
+
+def test_oracle_reads_only_the_simulator_mask(room_box) -> None:
+    world, rig = load_inputs(room_box, None)
+    sim = Simulator(world, rig, seed=0)
+    try:
+        obs = OraclePerception(rig).observe(sim, sim.pose())
+    finally:
+        sim.close()
+    assert obs.mask is not None and set(np.unique(obs.mask)) <= {0, 1}
+    # the box is straight ahead: the central columns end on obstacle points about 1.9 m away
+    centre = obs.rays.is_obstacle[len(obs.rays.is_obstacle) // 2 - 3 : len(obs.rays.is_obstacle) // 2 + 3]
+    assert centre.all()
+    d = obs.rays.dist[len(obs.rays.dist) // 2]
+    cam_x = world.start[0] + rig.camera.forward_m
+    assert abs(d - (3.0 - 0.25 - cam_x)) < 0.05
