@@ -262,3 +262,9 @@ def test_bad_model_files_give_clear_errors(tmp_path):
     torch.save(wrong_width, tmp_path / "wrong_width.pt")
     with pytest.raises(ModelFileError, match="weights do not fit fast"):
         load_model(tmp_path / "wrong_width.pt")
+
+
+def test_fcn32s_crops_sizes_that_are_not_multiples_of_32():
+    model = create_model("fcn32s", width=0.03125, input_size=(100, 70)).eval()
+    with torch.no_grad():
+        assert model(torch.rand(1, 3, 70, 100)).shape == (1, 2, 70, 100)
