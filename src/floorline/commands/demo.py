@@ -47,7 +47,7 @@ def demo(out_dir: Path, model: str, max_time: float, as_json: bool) -> None:
             f"start {world.start[:2]} -> goal {world.goal}; driving with the camera only (model: {model}) ...",
             err=True,
         )
-    summary, paths = run_episode(
+    summary, _paths = run_episode(
         world_path, "model", model=model, max_time_s=max_time, record_every=3, out_dir=out_dir
     )
     summary["total_wall_s"] = round(time.perf_counter() - t0, 1)
