@@ -58,13 +58,13 @@ class FlakySensors:
     def __getattr__(self, name):
         return getattr(self.sim, name)
 
-    def render(self):
+    def render(self, floor: bool = True):
         self.calls += 1
-        frame = self.sim.render()
+        frame = self.sim.render(floor=floor)
         if self.calls % 7 == 3:
             return None
         if self.calls % 7 == 5:
-            return type(frame)(rgb=np.zeros_like(frame.rgb), floor=np.zeros_like(frame.floor))
+            return type(frame)(rgb=np.zeros_like(frame.rgb), floor=None)
         return frame
 
     def scan(self):

@@ -137,6 +137,10 @@ def test_floor_mask_below_wall_base(wall_sim):
     assert not np.any(r.floor[rows < vb - 1.0])
     # The RGB image is not blank and the mask is neither all nor nothing.
     assert r.rgb.std() > 10 and 0.2 < r.floor.mean() < 0.9
+    # A camera-only render skips the ground truth and gives the same image.
+    rgb_only = sim.render(floor=False)
+    assert rgb_only.floor is None
+    np.testing.assert_array_equal(rgb_only.rgb, r.rgb)
 
 
 def _period_coherence(coord, bright, period):

@@ -53,7 +53,7 @@ class Observation:
 class SensorSource(Protocol):
     """What perception needs from the robot (the simulator satisfies it)."""
 
-    def render(self) -> Any: ...
+    def render(self, floor: bool = True) -> Any: ...
 
     def scan(self) -> NDArray[np.float32]: ...
 
@@ -101,7 +101,7 @@ class SegmenterPerception(Perception):
         self.name = name
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
-        frame = source.render()
+        frame = source.render(floor=False)
         rgb = None if frame is None else frame.rgb
         bad = _bad_frame(rgb)
         if bad:

@@ -44,10 +44,11 @@ def _close_all() -> None:
 
 @dataclass(frozen=True)
 class Render:
-    """One camera frame: ``rgb`` (H, W, 3) uint8 and ``floor`` (H, W) bool (pixel sees the floor plane)."""
+    """One camera frame: ``rgb`` (H, W, 3) uint8 and ``floor`` (H, W) bool (pixel sees the floor plane;
+    None when the render skipped the ground truth)."""
 
     rgb: NDArray[np.uint8]
-    floor: NDArray[np.bool_]
+    floor: NDArray[np.bool_] | None
 
 
 class Simulator:
@@ -246,11 +247,17 @@ class Simulator:
             r.disable_segmentation_rendering()
         return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(np.int32)
 
-    def render(self) -> Render:
-        """RGB and floor mask at the rig's image size and intrinsics (undistorted image)."""
+    def render(self, floor: bool = True) -> Render:
+        """RGB and floor mask at the rig's image size and intrinsics (undistorted image).
+
+        ``floor=False`` skips the segmentation pass (about half the cost) and returns ``floor=None``:
+        a camera-only robot needs the image alone; ground truth is for evaluation and the oracle.
+        """
         r = self._ensure_renderer()
         r.update_scene(self.data, camera=self._scene.camera, scene_option=self._scene_option)
         rgb = r.render()
+        if not floor:
+            return Render(rgb=rgb, floor=None)
         ids = self._segment(r)
         return Render(rgb=rgb, floor=ids == self._scene.floor_geom)
 
