@@ -180,7 +180,9 @@ class RigConfig:
             base = replace(base, width=w, height=h, fx=m.fx, fy=m.fy, cx=m.cx, cy=m.cy)
         camera = _build(CameraMount, base, cam_d, source, "camera")
         if "resolution_deg" in lid_d:
-            lid_d["resolution_rad"] = math.radians(_num(lid_d.pop("resolution_deg"), source, "lidar.resolution_deg"))
+            lid_d["resolution_rad"] = math.radians(
+                _num(lid_d.pop("resolution_deg"), source, "lidar.resolution_deg")
+            )
         if "fov_deg" in lid_d:
             lid_d["fov_rad"] = math.radians(_num(lid_d.pop("fov_deg"), source, "lidar.fov_deg"))
         lidar = _build(LidarMount, LidarMount(), lid_d, source, "lidar")
@@ -211,7 +213,11 @@ class RigConfig:
             (lid.height_m > 0, "lidar.height_m", "the lidar must be above the floor"),
             (lid.resolution_rad > 0, "lidar.resolution_deg", "must be positive"),
             (0 < lid.fov_rad <= 2 * math.pi, "lidar.fov_deg", "must lie in (0, 360]"),
-            (0 <= lid.range_min_m < lid.range_max_m, "lidar.range_max_m", "needs 0 <= range_min_m < range_max_m"),
+            (
+                0 <= lid.range_min_m < lid.range_max_m,
+                "lidar.range_max_m",
+                "needs 0 <= range_min_m < range_max_m",
+            ),
             (lid.range_noise_m >= 0, "lidar.range_noise_m", "must be >= 0"),
             (r.radius_m > 0, "robot.radius_m", "must be positive"),
             (r.max_speed_mps > 0, "robot.max_speed_mps", "must be positive"),
@@ -237,18 +243,28 @@ def _num(value: Any, source: str | Path, key: str) -> float:
 def _check_keys(d: dict[str, Any], allowed: set[str], source: str | Path, prefix: str) -> None:
     for k in d:
         if k not in allowed:
-            raise InputError(f"unknown key (valid: {', '.join(sorted(allowed))})", path=source, field=f"{prefix}{k}")
+            raise InputError(
+                f"unknown key (valid: {', '.join(sorted(allowed))})", path=source, field=f"{prefix}{k}"
+            )
 
 
 def _build(cls: type, base: Any, d: dict[str, Any], source: str | Path, section: str) -> Any:
     names = {f.name: f for f in fields(cls)}
-    extra = {"camera": {"calibration", "hfov_deg", "tilt_deg"}, "lidar": {"resolution_deg", "fov_deg"}}.get(section, set())
+    extra = {"camera": {"calibration", "hfov_deg", "tilt_deg"}, "lidar": {"resolution_deg", "fov_deg"}}.get(
+        section, set()
+    )
     _check_keys(d, set(names) | extra, source, f"{section}.")
     kw: dict[str, Any] = {}
     for k, v in d.items():
         if k == "dist":
-            if not isinstance(v, list | tuple) or not all(isinstance(x, int | float) for x in v) or len(v) > 5:
-                raise InputError("expected up to 5 numbers (k1 k2 p1 p2 k3)", path=source, field=f"{section}.dist")
+            if (
+                not isinstance(v, list | tuple)
+                or not all(isinstance(x, int | float) for x in v)
+                or len(v) > 5
+            ):
+                raise InputError(
+                    "expected up to 5 numbers (k1 k2 p1 p2 k3)", path=source, field=f"{section}.dist"
+                )
             kw[k] = tuple(float(x) for x in v) + (0.0,) * (5 - len(v))
         elif k in ("width", "height"):
             if isinstance(v, bool) or not isinstance(v, int):

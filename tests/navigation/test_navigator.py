@@ -94,7 +94,9 @@ def test_survives_dropped_and_black_frames_and_empty_scans(room_box) -> None:
     seg.sim = sim
     try:
         flaky = FlakySensors(sim)
-        nav = Navigator(world, rig, SegmenterPerception(rig, seg, name="model"), NavigatorConfig(max_time_s=40.0))
+        nav = Navigator(
+            world, rig, SegmenterPerception(rig, seg, name="model"), NavigatorConfig(max_time_s=40.0)
+        )
         result = nav.run(flaky)
         events = " ".join(result.events)
         assert "dropped frame" in events and "black or uniform frame" in events

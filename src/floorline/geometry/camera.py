@@ -47,7 +47,9 @@ class PinholeCamera:
         if self.width <= 0 or self.height <= 0:
             raise InputError(f"image size must be positive, got {self.width}x{self.height}", field="camera")
         if not (self.fx > 0 and self.fy > 0):
-            raise InputError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}", field="camera")
+            raise InputError(
+                f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}", field="camera"
+            )
         d = tuple(float(x) for x in self.dist)
         if len(d) < 5:
             d = d + (0.0,) * (5 - len(d))
@@ -56,10 +58,20 @@ class PinholeCamera:
         object.__setattr__(self, "dist", d)
 
     @classmethod
-    def from_fov(cls, width: int, height: int, hfov_rad: float, dist: ArrayLike | None = None) -> PinholeCamera:
+    def from_fov(
+        cls, width: int, height: int, hfov_rad: float, dist: ArrayLike | None = None
+    ) -> PinholeCamera:
         """Square pixels, principal point at the image centre, horizontal field of view ``hfov_rad``."""
         f = (width / 2.0) / np.tan(hfov_rad / 2.0)
-        return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0, tuple(dist) if dist is not None else (0,) * 5)
+        return cls(
+            width,
+            height,
+            f,
+            f,
+            (width - 1) / 2.0,
+            (height - 1) / 2.0,
+            tuple(dist) if dist is not None else (0,) * 5,
+        )
 
     @property
     def K(self) -> FloatArray:
@@ -77,7 +89,9 @@ class PinholeCamera:
         Pixel centres are integers, so the image spans rows -0.5 .. height-0.5 (the same edge-to-edge
         convention as :meth:`from_fov`; measuring between the outer pixel centres lost a pixel).
         """
-        return float(np.arctan((self.cy + 0.5) / self.fy) + np.arctan((self.height - 0.5 - self.cy) / self.fy))
+        return float(
+            np.arctan((self.cy + 0.5) / self.fy) + np.arctan((self.height - 0.5 - self.cy) / self.fy)
+        )
 
     @property
     def hfov_rad(self) -> float:
@@ -92,7 +106,13 @@ class PinholeCamera:
         """Intrinsics of the image resized to ``width``×``height`` (pixel-centre convention kept)."""
         sx, sy = width / self.width, height / self.height
         return PinholeCamera(
-            width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, self.dist
+            width,
+            height,
+            self.fx * sx,
+            self.fy * sy,
+            (self.cx + 0.5) * sx - 0.5,
+            (self.cy + 0.5) * sy - 0.5,
+            self.dist,
         )
 
     # --- distortion on normalised coordinates -------------------------------------------------
@@ -121,7 +141,10 @@ class PinholeCamera:
             dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
             x_new = (xy_d[:, 0] - dx) * icdist
             y_new = (xy_d[:, 1] - dy) * icdist
-            if np.max(np.abs(x_new - x), initial=0.0) < 1e-14 and np.max(np.abs(y_new - y), initial=0.0) < 1e-14:
+            if (
+                np.max(np.abs(x_new - x), initial=0.0) < 1e-14
+                and np.max(np.abs(y_new - y), initial=0.0) < 1e-14
+            ):
                 x, y = x_new, y_new
                 break
             x, y = x_new, y_new

@@ -86,7 +86,9 @@ def se2_inverse_apply(pose: ArrayLike, points_xy: ArrayLike) -> FloatArray:
 R_BODY_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
-def T_base_optical(height_m: float, tilt_rad: float, forward_m: float = 0.0, lateral_m: float = 0.0) -> FloatArray:
+def T_base_optical(
+    height_m: float, tilt_rad: float, forward_m: float = 0.0, lateral_m: float = 0.0
+) -> FloatArray:
     """``T_base_camera_optical`` for a camera ``height_m`` above the floor, pitched down by ``tilt_rad``.
 
     A positive tilt turns the optical axis towards the floor (a rotation about base y by +tilt).
