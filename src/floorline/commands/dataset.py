@@ -45,6 +45,13 @@ def _label_config(project_at: str | None, max_gap: int | None, base=None):  # re
 @click.option("--resume", is_flag=True, help="Continue an interrupted collection in --out.")
 @click.option("--project-at", type=click.Choice(["contact", "lidar-height"]), default=None)
 @click.option("--max-gap", type=int, default=None, help="Widest gap (columns) filled between lidar hits.")
+@click.option(
+    "--rerun",
+    "rerun_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also log the collected frames (images, weak labels, scans, poses) to a rerun .rrd file.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def collect(
     worlds: tuple[Path, ...],
@@ -58,9 +65,14 @@ def collect(
     resume: bool,
     project_at: str | None,
     max_gap: int | None,
+    rerun_path: Path | None,
     as_json: bool,
 ) -> None:
     """Drive the robot through WORLD files (or --generate N worlds) and write a weakly-labelled dataset."""
+    if rerun_path is not None:  # fail before the collection, not after it
+        from floorline.io.recording import _import_rerun
+
+        _import_rerun(rerun_path)
     from floorline.collect import collect as run_collect
     from floorline.collect import generate_worlds
     from floorline.rig import RigConfig
@@ -103,6 +115,11 @@ def collect(
         "seconds": round(result.seconds, 3),
         "frames_per_s": round(result.frames_per_s, 3) if result.written else None,
     }
+    if rerun_path is not None:
+        from floorline.io.recording import record_dataset
+
+        record_dataset(rerun_path, out)
+        summary["rerun"] = str(rerun_path)
     if as_json:
         click.echo(json.dumps(summary))
     else:

@@ -224,3 +224,21 @@ def record_episode(path: str | Path, world: Any, rig: Any, result: Any) -> Path:
         t_end = float(result.traj_t[-1]) if len(result.traj_t) else 0.0
         rec.log_occupancy(t_end, occ.probability(), occ.origin, occ.resolution)
     return Path(path)
+
+
+def record_dataset(path: str | Path, dataset: str | Path) -> Path:
+    """Log a dataset's frames to ``path`` (.rrd): image, weak label, scan and pose per frame, on a
+    timeline of frame stamps (worlds one after another). Needs ``floorline[rerun]``."""
+    from floorline.dataset import Dataset
+
+    ds = Dataset.open(dataset)
+    angles = ds.rig.lidar.angles()
+    rec = Recorder.open(path)
+    with rec:
+        t = 0.0
+        for rec_ in ds.frames:
+            t += 1.0 / ds.rig.camera.rate_hz
+            rec.log_pose(t, rec_.pose)
+            rec.log_frame(t, ds.image(rec_.id), ds.label(rec_.id))
+            rec.log_scan(t, rec_.pose, ds.scan(rec_.id), angles)
+    return Path(path)

@@ -70,6 +70,10 @@ def run_episode(
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Run and (with ``out_dir``) write the report; returns the summary JSON and the written paths."""
     world, rig = load_inputs(world_path, rig_path)
+    if rerun_path is not None:  # fail before the episode, not after it
+        from floorline.io.recording import _import_rerun
+
+        _import_rerun(Path(rerun_path))
     t0 = time.perf_counter()
     result = run_world(
         world, rig, mode, model=model, max_time_s=max_time_s, seed=seed, pose_noise=pose_noise,
