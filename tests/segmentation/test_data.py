@@ -135,3 +135,23 @@ def test_torch_dataset_items():
     xp, yp = plain[0]
     np.testing.assert_allclose(xp.numpy().transpose(1, 2, 0), ds.image(2) / 255.0, atol=1e-6)
     np.testing.assert_array_equal(yp.numpy(), ds.label(2))
+
+
+def test_channel_shuffle_and_grayscale_change_colour_only() -> None:
+    from floorline.segmentation.data import NO_AUGMENT, augment
+
+    rng = np.random.default_rng(1)
+    img = rng.uniform(0.1, 0.9, size=(12, 16, 3)).astype(np.float32)
+    lab = (rng.uniform(size=(12, 16)) > 0.5).astype(np.uint8)
+    shuffled, lab_s = augment(
+        img, lab, np.random.default_rng(3), replace(NO_AUGMENT, channel_shuffle_prob=1.0)
+    )
+    # each output channel is one of the input channels, all three used once
+    used = sorted(
+        int(np.argmin([np.abs(shuffled[..., c] - img[..., k]).max() for k in range(3)])) for c in range(3)
+    )
+    assert used == [0, 1, 2]
+    np.testing.assert_array_equal(lab_s, lab)
+    grey, _ = augment(img, lab, np.random.default_rng(3), replace(NO_AUGMENT, grayscale_prob=1.0))
+    np.testing.assert_allclose(grey[..., 0], grey[..., 1])
+    np.testing.assert_allclose(grey[..., 0], img.mean(axis=2), atol=1e-6)

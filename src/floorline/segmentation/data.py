@@ -39,18 +39,22 @@ class AugmentConfig:
     brightness: float = 0.3  # multiplicative gain 1 ± b
     contrast: float = 0.3  # contrast about the image mean, 1 ± c
     saturation: float = 0.3  # blend towards / away from grey, 1 ± s
-    hue_deg: float = 10.0  # rotation of the colours about the grey axis, ± degrees
+    # rotation of the colours about the grey axis, ± degrees: a full turn by default, because the test
+    # worlds have floor and wall colours the training worlds never show
+    hue_deg: float = 180.0
     noise_std: float = 0.03  # additive Gaussian noise, σ drawn in [0, noise_std] (image units 0..1)
     blur_prob: float = 0.3  # probability of a Gaussian blur
     blur_sigma_px: float = 1.2  # its σ drawn in [0.3, blur_sigma_px], pixels at the training size
     flip_prob: float = 0.5  # horizontal flip
+    channel_shuffle_prob: float = 0.3  # permute R, G, B (colour is a weak cue for "floor")
+    grayscale_prob: float = 0.1  # drop colour altogether
 
     def validate(self) -> None:
         for name in ("brightness", "contrast", "saturation"):
             v = getattr(self, name)
             if not 0.0 <= v < 1.0:
                 raise InputError(f"must be in [0, 1), got {v}", field=f"augment.{name}")
-        for name in ("blur_prob", "flip_prob"):
+        for name in ("blur_prob", "flip_prob", "channel_shuffle_prob", "grayscale_prob"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise InputError(f"must be a probability in [0, 1], got {v}", field=f"augment.{name}")
@@ -66,6 +70,8 @@ NO_AUGMENT = AugmentConfig(
     noise_std=0.0,
     blur_prob=0.0,
     flip_prob=0.0,
+    channel_shuffle_prob=0.0,
+    grayscale_prob=0.0,
 )
 
 
@@ -113,6 +119,12 @@ def augment(
     if config.flip_prob and (flip_u + 1.0) / 2.0 < config.flip_prob:
         img = img[:, ::-1]
         label = label[:, ::-1]
+    shuffle_u, gray_u = rng.uniform(0.0, 1.0, size=2)
+    perm = rng.permutation(3)
+    if shuffle_u < config.channel_shuffle_prob:
+        img = img[..., perm]
+    if gray_u < config.grayscale_prob:
+        img = np.repeat(img.mean(axis=2, keepdims=True), 3, axis=2)
     return np.ascontiguousarray(np.clip(img, 0.0, 1.0, dtype=np.float32)), np.ascontiguousarray(label)
 
 
