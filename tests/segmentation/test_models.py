@@ -106,7 +106,10 @@ def test_forward_shapes_any_input_size(name):
     assert out.shape == (2, 2, 50, 70)
     assert same.shape == (1, 2, 64, 64)
     assert torch.isfinite(out).all()
-    assert model.config == {"name": name, "width": SMALL[name], "input_size": [64, 64]}
+    expected = {"name": name, "width": SMALL[name], "input_size": [64, 64]}
+    if name == "fast":
+        expected["head"] = "column"
+    assert model.config == expected
 
 
 @pytest.mark.parametrize("name", MODEL_NAMES)
@@ -268,3 +271,45 @@ def test_fcn32s_crops_sizes_that_are_not_multiples_of_32():
     model = create_model("fcn32s", width=0.03125, input_size=(100, 70)).eval()
     with torch.no_grad():
         assert model(torch.rand(1, 3, 70, 100)).shape == (1, 2, 70, 100)
+
+
+def test_fast_column_head_masks_are_column_wise_free_space() -> None:
+    torch.manual_seed(0)
+    model = create_model("fast", width=0.5, input_size=(96, 72)).eval()
+    assert model.config["head"] == "column"
+    with torch.no_grad():
+        logits = model(torch.rand(2, 3, 72, 96))
+    mask = logits.argmax(1).numpy()
+    # one drivable run at the bottom of every column: going down a column never leaves the floor
+    assert (np.diff(mask.astype(int), axis=1) >= 0).all()
+    # at the head's own resolution the two logits are log(1 - p) and log(p): softmax gives p itself
+    with torch.no_grad():
+        raw = model.forward_logits(torch.rand(1, 3, 72, 96))
+    torch.testing.assert_close(torch.softmax(raw, dim=1)[:, 1], raw[:, 1].exp(), rtol=1e-4, atol=1e-5)
+
+
+def test_column_logits_follow_the_boundary_distribution() -> None:
+    from floorline.segmentation.models.fast import column_logits
+
+    h, w = 5, 3
+    scores = torch.full((1, 1, h, w), -30.0)
+    top = torch.full((1, 1, 1, w), -30.0)
+    scores[0, 0, 2, 0] = 30.0  # column 0: boundary at row 2
+    top[0, 0, 0, 1] = 30.0  # column 1: no boundary in view
+    scores[0, 0, 4, 2] = 30.0  # column 2: boundary at the bottom row
+    mask = column_logits(scores, top).argmax(1)[0].numpy()
+    np.testing.assert_array_equal(mask[:, 0], [0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(mask[:, 1], [1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(mask[:, 2], [0, 0, 0, 0, 0])
+
+
+def test_head_option_only_for_fast_and_old_configs_load_as_pixel() -> None:
+    from floorline.segmentation.errors import SegmentationInputError
+    from floorline.segmentation.models import model_from_config
+
+    with pytest.raises(SegmentationInputError, match="head"):
+        create_model("unet", width=0.25, head="column")
+    with pytest.raises(SegmentationInputError, match="valid: column, pixel"):
+        create_model("fast", head="stixel")
+    old = model_from_config({"name": "fast", "width": 0.5, "input_size": [96, 72]})
+    assert old.config["head"] == "pixel"

@@ -21,7 +21,7 @@ FRAME = (64, 48)  # (width, height) of the test frames
 def trained_like(tmp_path_factory):
     """A small fast model with non-trivial BatchNorm statistics, saved as a run folder and as ONNX."""
     torch.manual_seed(7)
-    model = create_model("fast", width=0.5, input_size=(32, 24))
+    model = create_model("fast", width=0.5, input_size=(32, 24), head="pixel")  # a bias to centre
     model.train()
     with torch.no_grad():
         for _ in range(3):

@@ -40,7 +40,9 @@ assert tuple(REGISTRY) == MODEL_NAMES
 CHECKPOINT_FORMAT = "floorline.segmentation.checkpoint"
 CHECKPOINT_VERSION = 1
 RUN_FOLDER_FILES = ("best.pt", "model.pt", "last.pt")
-_KWARGS = ("width", "input_size")
+_KWARGS = ("width", "input_size", "head")
+#: Options only some architectures take.
+_ONLY = {"head": ("fast",)}
 
 
 def create_model(name: str, **kw: Any) -> SegmentationModel:
@@ -55,6 +57,9 @@ def create_model(name: str, **kw: Any) -> SegmentationModel:
         raise SegmentationInputError(
             f"unknown model option(s) {', '.join(unknown)} for {key!r}; valid: {', '.join(_KWARGS)}"
         )
+    for opt, archs in _ONLY.items():
+        if opt in kw and key not in archs:
+            raise SegmentationInputError(f"option {opt!r} applies only to {', '.join(archs)}, not {key!r}")
     return REGISTRY[key](**kw)
 
 
@@ -63,6 +68,8 @@ def model_from_config(config: dict[str, Any]) -> SegmentationModel:
     if not isinstance(config, dict) or "name" not in config:
         raise SegmentationInputError(f"a model config needs a 'name', got {config!r}", field="config")
     kw = {k: v for k, v in config.items() if k != "name"}
+    if config["name"] == "fast":
+        kw.setdefault("head", "pixel")  # checkpoints from before the column head have no "head"
     return create_model(config["name"], **kw)
 
 

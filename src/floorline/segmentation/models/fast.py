@@ -13,8 +13,11 @@ capacity where the boundary is decided:
   knows what the rest of its column looks like — the column is where the single boundary lives;
 - a light decoder: bilinear upsampling with the skip features of each scale added after a 1×1
   projection, a depthwise-separable refinement per scale, back to 1/2 of the working size;
-- a 1×1 classifier; the base class upsamples the logits bilinearly to the frame, which places the
-  boundary with sub-pixel precision where the logits cross.
+- a column head (default): per column, a softmax over "the boundary is at row v" for every row plus
+  "no boundary in view", whose cumulative sum is P(drivable) (:func:`column_logits`): the predicted
+  mask is column-wise free space by construction, as the task's ground truth is (StixelNet's idea in
+  a segmentation output); ``head="pixel"`` is the plain 1×1 per-pixel classifier instead. The base
+  class upsamples the logits bilinearly to the frame.
 
 Width 1.0 has 0.375 M parameters (1.5: 0.82 M); ``width`` scales every channel count.
 """
@@ -25,7 +28,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from floorline.segmentation.errors import SegmentationInputError
 from floorline.segmentation.models.base import NUM_CLASSES, SegmentationModel, conv_bn_relu, scaled
+
+#: Output heads: ``column`` (default) models each column's boundary row (see :func:`column_logits`);
+#: ``pixel`` classifies every pixel independently.
+HEADS = ("column", "pixel")
 
 
 class DSConv(nn.Sequential):
@@ -71,8 +79,14 @@ class FastFloorNet(SegmentationModel):
     name = "fast"
     default_input_size = (320, 240)
 
-    def __init__(self, width: float = 1.0, input_size: tuple[int, int] | None = None) -> None:
+    def __init__(
+        self, width: float = 1.0, input_size: tuple[int, int] | None = None, head: str = "column"
+    ) -> None:
         super().__init__(width, input_size)
+        if head not in HEADS:
+            raise SegmentationInputError(f"unknown head {head!r}; valid: {', '.join(HEADS)}", field="head")
+        self.head = head
+        self.config["head"] = head
         c2, c4, c8, c16, c32 = (scaled(c, self.width) for c in (16, 32, 48, 64, 96))
         d = scaled(32, self.width)  # decoder width at 1/4 and coarser
         self.stem = conv_bn_relu(3, c2, stride=2)  # 1/2
@@ -96,7 +110,12 @@ class FastFloorNet(SegmentationModel):
         self.ref8 = DSConv(d, d)
         self.ref4 = DSConv(d, c2)
         self.ref2 = DSConv(c2, c2)
-        self.classifier = nn.Conv2d(c2, NUM_CLASSES, 1)
+        if head == "pixel":
+            self.classifier = nn.Conv2d(c2, NUM_CLASSES, 1)
+        else:
+            # one boundary score per pixel, and per column the score of "no boundary in view"
+            self.classifier = nn.Conv2d(c2, 1, 1)
+            self.top_bin = nn.Conv2d(c2, 1, 1)
 
     def forward_logits(self, x: torch.Tensor) -> torch.Tensor:
         x2 = self.stem(x)
@@ -112,4 +131,22 @@ class FastFloorNet(SegmentationModel):
         y = self.ref8(_up(y, x8) + self.lat8(x8))
         y = self.ref4(_up(y, x4) + self.lat4(x4))
         y = self.ref2(_up(y, x2) + self.lat2(x2))
-        return self.classifier(y)
+        if self.head == "pixel":
+            return self.classifier(y)
+        return column_logits(self.classifier(y), self.top_bin(y.mean(dim=2, keepdim=True)))
+
+
+def column_logits(scores: torch.Tensor, top: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
+    """Two-class logits whose mask is column-wise free space by construction.
+
+    ``scores`` (B, 1, h, w) are per-row scores of "the boundary is at this row" and ``top`` (B, 1, 1, w)
+    the score of "no boundary in view" (free to the top). A softmax over those h + 1 bins per column is
+    the distribution of the boundary row b; a pixel at row v is drivable iff b < v (rows at and above the
+    boundary are not), so P(drivable at v) is the cumulative sum of the bins up to v. The logits are
+    ``[log(1 − p), log p]``: their softmax is exactly (1 − p, p), so the usual cross-entropy on pixels
+    (ignoring 255) trains the boundary distribution, and every mask this head can produce has one
+    drivable run at the bottom of each column, the shape of the ground truth and of the weak labels.
+    """
+    bins = torch.softmax(torch.cat([top, scores], dim=2), dim=2)
+    p = torch.cumsum(bins, dim=2)[:, :, :-1].clamp(eps, 1.0 - eps)
+    return torch.cat([torch.log1p(-p), torch.log(p)], dim=1)
