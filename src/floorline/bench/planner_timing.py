@@ -37,11 +37,11 @@ def machine_name() -> str:
     """``lscpu`` model name (falls back to ``platform.processor()``)."""
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=5).stdout
-        for line in out.splitlines():
-            if line.startswith("Model name:"):
-                return line.split(":", 1)[1].strip()
     except (OSError, subprocess.SubprocessError):
-        pass
+        out = ""  # no lscpu on this system: fall back below
+    for line in out.splitlines():
+        if line.startswith("Model name:"):
+            return line.split(":", 1)[1].strip()
     return platform.processor() or "unknown"
 
 
