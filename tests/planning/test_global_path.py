@@ -187,3 +187,27 @@ def test_start_in_the_inflated_margin_is_snapped():
 def test_from_blocked_validates_input():
     with pytest.raises(InputError):
         PlanningGrid.from_blocked(np.zeros((0, 3)))
+
+
+def _polyline_clear(grid, pts) -> bool:
+    """Independent check: sample every segment at 1 cm; every sample on a fine cell the robot may use."""
+    free = grid.fine_labels > 0
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(2, int(np.hypot(*(b - a)) / 0.01) + 1)
+        q = a + np.linspace(0, 1, n)[1:-1, None] * (b - a)
+        r = np.floor((q[:, 1] - grid.origin[1]) / grid.fine_resolution).astype(int)
+        c = np.floor((q[:, 0] - grid.origin[0]) / grid.fine_resolution).astype(int)
+        if not free[r, c].all():
+            return False
+    return True
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(1.0, 8.0), st.floats(2.0, 4.0), st.floats(0.9, 1.2))
+def test_waypoint_polylines_never_cut_a_wall_near_a_door(door_lo, wall_y, door_w):
+    # Representatives of neighbouring 1 m cells joined straight can cut a door's wall end; the repaired
+    # A* points and the smoothed points must both keep the robot's centre on free fine cells.
+    grid = room_with_door(door_lo, door_w, wall_y).planning_grid(1.0, inflate_m=0.2)
+    path = plan_global(grid, (1.0, 0.7), (8.8, 5.3))
+    assert _polyline_clear(grid, path.astar_xy)
+    assert _polyline_clear(grid, path.smoothed_xy)

@@ -13,6 +13,12 @@ point is **snapped** to the nearest fine cell where the robot's centre may be, p
 most ``max_snap_m`` away (else :class:`InWallError`); the path still begins at the given start.
 No route → :class:`UnreachableGoalError`. All are ``PlanningError`` and ``InputError``.
 
+Door repair: the representatives of two neighbouring nodes are joined by a straight line, which near
+a door inside a cell can cut a wall's end. Every such segment is checked on the fine grid (every
+sample must lie where the robot's centre may be) and, where it fails, replaced by the shortest fine-
+grid path through the two nodes' regions, simplified by line of sight. The mean filter then moves a
+point only where the smoothed polyline stays clear; elsewhere the repaired point is kept.
+
 The cubic-spline reference line over these points is ``planning.reference_line``.
 """
 
@@ -174,11 +180,156 @@ def plan_global(
             np.asarray(goal_xy, dtype=float).reshape(1, 2),
         ]
     )
+    pts = repair_segments(grid, pts, np.asarray(nodes, dtype=np.int64))
     return GlobalPath(
         astar_xy=pts,
-        smoothed_xy=mean_filter(pts, window),
+        smoothed_xy=smooth_keeping_clear(grid, pts, window),
         nodes=np.asarray(nodes, dtype=np.int64),
         cost_m=cost,
         start_snap_m=s_snap,
         goal_snap_m=g_snap,
     )
+
+
+def _fine_free(grid: PlanningGrid) -> NDArray[np.bool_]:
+    return np.asarray(grid.fine_labels) > 0
+
+
+def _visible(
+    grid: PlanningGrid, free: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> bool:
+    """Whether the straight segment a→b (m) keeps the robot's centre on free fine cells (ends excepted)."""
+    fr = grid.fine_resolution
+    n = max(2, math.ceil(float(np.hypot(*(b - a))) / (0.1 * fr)) + 1)
+    t = np.linspace(0.0, 1.0, n)[1:-1, None]
+    if len(t) == 0:
+        return True
+    q = a + t * (b - a)
+    rows = np.floor((q[:, 1] - grid.origin[1]) / fr).astype(int)
+    cols = np.floor((q[:, 0] - grid.origin[0]) / fr).astype(int)
+    inside = (rows >= 0) & (rows < free.shape[0]) & (cols >= 0) & (cols < free.shape[1])
+    if not inside.all():
+        return False
+    return bool(free[rows, cols].all())
+
+
+def _fine_path(
+    grid: PlanningGrid, allowed: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.float64] | None:
+    """Shortest 8-connected path (cell centres, m) from a to b over ``allowed`` fine cells, or None."""
+    fr = grid.fine_resolution
+    ys, xs = np.nonzero(allowed)
+    if len(ys) == 0:
+        return None
+    r0, r1, c0, c1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    win = allowed[r0:r1, c0:c1]
+
+    def cell(p: NDArray[np.float64]) -> tuple[int, int]:
+        r = math.floor((p[1] - grid.origin[1]) / fr) - r0
+        c = math.floor((p[0] - grid.origin[0]) / fr) - c0
+        if 0 <= r < win.shape[0] and 0 <= c < win.shape[1] and win[r, c]:
+            return r, c
+        wr, wc = np.nonzero(win)  # a start/goal snapped off its cell: the nearest allowed cell
+        k = int(np.argmin((wr - r) ** 2 + (wc - c) ** 2))
+        return int(wr[k]), int(wc[k])
+
+    start, goal = cell(a), cell(b)
+    dist = {start: 0.0}
+    prev: dict[tuple[int, int], tuple[int, int]] = {}
+    heap = [(0.0, start)]
+    steps = [(dr, dc, math.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if u == goal:
+            break
+        if d > dist.get(u, math.inf):
+            continue
+        for dr, dc, w in steps:
+            v = (u[0] + dr, u[1] + dc)
+            if not (0 <= v[0] < win.shape[0] and 0 <= v[1] < win.shape[1]) or not win[v]:
+                continue
+            if dr and dc and not (win[u[0] + dr, u[1]] and win[u[0], u[1] + dc]):
+                continue  # no corner cutting
+            nd = d + w
+            if nd < dist.get(v, math.inf):
+                dist[v], prev[v] = nd, u
+                heapq.heappush(heap, (nd, v))
+    if goal not in dist:
+        return None
+    chain = [goal]
+    while chain[-1] != start:
+        chain.append(prev[chain[-1]])
+    chain.reverse()
+    rc = np.asarray(chain, dtype=float)
+    return np.column_stack(
+        [grid.origin[0] + (rc[:, 1] + c0 + 0.5) * fr, grid.origin[1] + (rc[:, 0] + r0 + 0.5) * fr]
+    )
+
+
+def _pull_string(
+    grid: PlanningGrid, free: NDArray[np.bool_], path: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Keep only the points of ``path`` needed for straight, visible segments between them."""
+    out = [path[0]]
+    i = 0
+    while i < len(path) - 1:
+        j = len(path) - 1
+        while j > i + 1 and not _visible(grid, free, path[i], path[j]):
+            j -= 1
+        out.append(path[j])
+        i = j
+    return np.asarray(out)
+
+
+def repair_segments(
+    grid: PlanningGrid, pts: NDArray[np.float64], nodes: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """Replace waypoint segments that cut a wall by fine paths through the two nodes' regions.
+
+    ``pts[k]`` lies in node ``nodes[k]`` (start, representatives, goal). Grids without fine labels
+    (``PlanningGrid.from_blocked``) are returned unchanged.
+    """
+    labels = np.asarray(grid.fine_labels)
+    if labels.size == 0 or len(pts) < 2 or len(nodes) != len(pts):
+        return pts
+    free = labels > 0
+    out = [pts[0]]
+    for k in range(len(pts) - 1):
+        a, b = pts[k], pts[k + 1]
+        if not _visible(grid, free, a, b):
+            # the free fine cells of the two coarse cells and their neighbours (diagonal neighbours
+            # connect through a third cell)
+            cells = grid.node_cell[[nodes[k], nodes[k + 1]]]
+            nx = grid.shape[1]
+            f = round(grid.resolution / grid.fine_resolution)
+            r_lo, r_hi = (int(cells.min() // nx) - 1) * f, (int(cells.max() // nx) + 2) * f
+            cs = cells % nx
+            c_lo, c_hi = (int(cs.min()) - 1) * f, (int(cs.max()) + 2) * f
+            allowed = np.zeros_like(free)
+            win = (slice(max(r_lo, 0), max(r_hi, 0)), slice(max(c_lo, 0), max(c_hi, 0)))
+            allowed[win] = free[win]
+            fine = _fine_path(grid, allowed, a, b)
+            if fine is not None and len(fine) > 2:
+                fine[0], fine[-1] = a, b
+                out.extend(_pull_string(grid, free, fine)[1:-1])
+        out.append(b)
+    return np.asarray(out)
+
+
+def smooth_keeping_clear(
+    grid: PlanningGrid, pts: NDArray[np.float64], window: int = DEFAULT_WINDOW
+) -> NDArray[np.float64]:
+    """The mean filter, except where a smoothed segment would leave the free fine cells: there the
+    segment's end points keep their unsmoothed positions."""
+    smooth = mean_filter(pts, window)
+    labels = np.asarray(grid.fine_labels)
+    if labels.size == 0:
+        return smooth
+    free = labels > 0
+    for _ in range(len(smooth)):  # each pass reverts at least two points; all reverted is clear
+        bad = [k for k in range(len(smooth) - 1) if not _visible(grid, free, smooth[k], smooth[k + 1])]
+        if not bad:
+            break
+        for k in bad:
+            smooth[k], smooth[k + 1] = pts[k], pts[k + 1]
+    return smooth
