@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -192,7 +193,7 @@ def test_from_blocked_validates_input():
 def _polyline_clear(grid, pts) -> bool:
     """Independent check: sample every segment at 1 cm; every sample on a fine cell the robot may use."""
     free = grid.fine_labels > 0
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in itertools.pairwise(pts):
         n = max(2, int(np.hypot(*(b - a)) / 0.01) + 1)
         q = a + np.linspace(0, 1, n)[1:-1, None] * (b - a)
         r = np.floor((q[:, 1] - grid.origin[1]) / grid.fine_resolution).astype(int)
