@@ -31,7 +31,7 @@ DEMO_STYLE, DEMO_SEED = "office", 4
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def demo(out_dir: Path, model: str, max_time: float, as_json: bool) -> None:
     """Generate the demo world, drive it with the camera and the bundled model, write the report."""
-    from floorline.navigation.episode import run_episode
+    from floorline.navigation.episode import outcome_line, run_episode
     from floorline.worlds.generator import generate_world
     from floorline.worlds.schema import save_world
     from floorline.worlds.topview import render_topview
@@ -54,15 +54,5 @@ def demo(out_dir: Path, model: str, max_time: float, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps(summary))
         return
-    outcome = (
-        "REACHED THE GOAL"
-        if summary["success"]
-        else ("COLLIDED" if summary["collision"] else "RAN OUT OF TIME")
-    )
-    click.echo(
-        f"{outcome}: {summary['time_s']:.1f} s simulated, path {summary['path_length_m']:.2f} m "
-        f"(shortest {summary['shortest_path_m']:.2f} m, SPL {summary['spl']:.2f}), min clearance "
-        f"{summary['min_clearance_m']:.2f} m, segmentation {summary['perception_ms']['median']} ms/frame, "
-        f"planning {summary['planning_ms']['median']} ms/cycle; {summary['total_wall_s']} s wall"
-    )
+    click.echo(f"{outcome_line(summary)}; {summary['total_wall_s']} s wall")
     click.echo(f"report: {out_dir}/ (topview.png, run.gif, frames/, summary.json)")

@@ -78,7 +78,7 @@ def navigate(
     as_json,
 ) -> None:
     """Drive the robot from the world's start to its goal with the chosen perception."""
-    from floorline.navigation.episode import run_episode
+    from floorline.navigation.episode import outcome_line, run_episode
 
     summary, paths = run_episode(
         world_path,
@@ -97,18 +97,7 @@ def navigate(
     if as_json:
         click.echo(json.dumps(summary))
         return
-    outcome = (
-        "reached the goal"
-        if summary["success"]
-        else ("COLLIDED" if summary["collision"] else "ran out of time")
-    )
-    click.echo(
-        f"{summary['world']} [{mode}]: {outcome} after {summary['time_s']:.1f} s, "
-        f"path {summary['path_length_m']:.2f} m (shortest {summary['shortest_path_m']:.2f} m), "
-        f"SPL {summary['spl']:.2f}, min clearance {summary['min_clearance_m']:.2f} m, "
-        f"perception {summary['perception_ms']['median']} ms, planning {summary['planning_ms']['median']} ms",
-        err=False,
-    )
+    click.echo(outcome_line(summary))
     for e in summary.get("events", [])[:10]:
         click.echo(f"  event: {e}", err=True)
     if paths:

@@ -93,3 +93,18 @@ def run_episode(
         record_episode(rerun_path, world, rig, result)
         paths["rerun"] = str(rerun_path)
     return summary, paths
+
+
+def outcome_line(summary: dict[str, Any]) -> str:
+    """One line for people: the outcome and the figures of a ``navigate`` summary."""
+    outcome = (
+        "reached the goal"
+        if summary["success"]
+        else ("COLLIDED" if summary["collision"] else "ran out of time")
+    )
+    return (
+        f"{summary['world']} [{summary['mode']}]: {outcome} after {summary['time_s']:.1f} s simulated, "
+        f"path {summary['path_length_m']:.2f} m (shortest {summary['shortest_path_m']:.2f} m), "
+        f"SPL {summary['spl']:.2f}, min clearance {summary['min_clearance_m']:.2f} m, "
+        f"perception {summary['perception_ms']['median']} ms/frame, planning {summary['planning_ms']['median']} ms/cycle"
+    )
