@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage, sparse
 
+from floorline.mapping import cells
 from floorline.mapping.errors import MappingInputError
 
 if TYPE_CHECKING:
@@ -76,18 +77,12 @@ class FineGrid:
         return self.occupied | self.unknown
 
     def cell_of(self, xy: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """(rows, cols) of (N, 2) world points (may lie outside the grid)."""
-        p = np.asarray(xy, dtype=float).reshape(-1, 2)
-        cols = np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
-        rows = np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
-        return rows, cols
+        """(rows, cols) of the cells holding (N, 2) world points; may lie outside the grid."""
+        return cells.cell_of(xy, self.origin, self.resolution)
 
     def cell_centers(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.float64]:
-        r = np.asarray(rows, dtype=float).reshape(-1)
-        c = np.asarray(cols, dtype=float).reshape(-1)
-        return np.column_stack(
-            [self.origin[0] + (c + 0.5) * self.resolution, self.origin[1] + (r + 0.5) * self.resolution]
-        )
+        """(N, 2) world xy of cell centres."""
+        return cells.cell_centers(rows, cols, self.origin, self.resolution)
 
     def clearance_m(self) -> NDArray[np.float64]:
         """Per cell, distance (m) from its centre to the nearest blocked cell's surface (0 inside one).

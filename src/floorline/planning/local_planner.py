@@ -28,7 +28,7 @@ goal does not block the approach.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -378,15 +378,10 @@ class LocalPlanner:
         if self._previous_still_free(s_r, tree):
             p = self.previous
             timings["total"] = 1e3 * (time.perf_counter() - t0)
-            return LocalPlan(
+            # the previous path, with this cycle's search results and timings
+            return replace(
+                p,
                 status="fallback_previous",
-                xy=p.xy,
-                theta=p.theta,
-                kappa=p.kappa,
-                s=p.s,
-                l=p.l,
-                dl=p.dl,
-                ddl=p.ddl,
                 rough=rough_t,
                 bounds=bounds_t,
                 timings=timings,
