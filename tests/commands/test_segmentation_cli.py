@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
 from click.testing import CliRunner
 
 from floorline.cli import cli
@@ -106,6 +107,14 @@ def test_bad_input_exits_2_with_one_line(trained, tmp_path, args, needle):
     assert res.exit_code == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], res.stderr
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this torch build sees a GPU")
+def test_train_on_cuda_without_a_gpu_is_a_clear_error(trained, tmp_path):
+    _, ds, _, _ = trained
+    res = _run("train", ds, *TRAIN, "--device", "cuda", "--out", tmp_path / "r")
+    assert res.exit_code == 2 and "no CUDA device" in res.stderr and "--device cpu" in res.stderr
+    assert not (tmp_path / "r").exists()
 
 
 def test_resume_checks_only_the_options_given(trained):

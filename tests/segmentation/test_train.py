@@ -15,7 +15,7 @@ from floorline.errors import InputError
 from floorline.segmentation.evaluate import evaluate
 from floorline.segmentation.models import load_checkpoint
 from floorline.segmentation.runtime import load_segmenter
-from floorline.segmentation.train import TrainConfig, parse_size, train
+from floorline.segmentation.train import TrainConfig, parse_size, resolve_device, train
 
 # small enough for two shared cores: 64×48 frames, the fast model at half width
 TINY = TrainConfig(model="fast", width=0.5, input_size=(64, 48), epochs=2, batch_size=4, lr=1e-2, threads=1)
@@ -48,6 +48,7 @@ def test_overfits_tiny_dataset(dataset, tmp_path):
     on_disk = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert len(on_disk["epochs"]) == 40 and on_disk["budget"]["frames"] == 12
     assert on_disk["budget"]["threads"] == 1 and on_disk["target"] == "weak labels"
+    assert on_disk["budget"]["device"] == str(resolve_device("auto"))
     assert (tmp_path / "run" / "curves.png").stat().st_size > 1000
 
 
@@ -154,3 +155,21 @@ def test_batchnorm_recalibration_is_the_plain_average(dataset):
     want = torch.stack([x[:2].var(dim=(0, 2, 3)), x[2:].var(dim=(0, 2, 3))]).mean(0)
     torch.testing.assert_close(net[0].running_var, want)
     assert net[0].momentum == 0.1 and not net.training  # restored
+
+
+def test_device_choice(monkeypatch):
+    assert resolve_device("cpu") == torch.device("cpu")
+    with pytest.raises(InputError, match="device") as err:
+        resolve_device("tpu")
+    assert "cpu, cuda, auto" in str(err.value)
+    with pytest.raises(InputError, match="device"):
+        TrainConfig(device="gpu").validate()
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == torch.device("cpu")
+    with pytest.raises(InputError, match=r"no CUDA device.*--device cpu"):
+        resolve_device("cuda")
+    # under torchrun each rank takes its own GPU
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setenv("LOCAL_RANK", "1")
+    assert resolve_device("auto") == torch.device("cuda", 1)
+    assert resolve_device("cpu") == torch.device("cpu")

@@ -58,6 +58,13 @@ def _echo_json(obj: dict) -> None:
 @click.option(
     "--threads", type=int, default=None, help="Torch threads per process (default: cores/processes)."
 )
+@click.option(
+    "--device",
+    type=click.Choice(["auto", "cpu", "cuda"]),
+    default="auto",
+    show_default=True,
+    help="auto: a GPU when this torch build sees one, else the CPU.",
+)
 @click.option("--no-augment", is_flag=True, help="Train without augmentation.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Run folder.")
@@ -75,6 +82,7 @@ def train(
     val_fraction: float,
     seed: int,
     threads: int | None,
+    device: str,
     no_augment: bool,
     resume: bool,
     out: Path,
@@ -83,10 +91,10 @@ def train(
     """Train a segmentation network on DATASET's weak labels into the run folder --out.
 
     Under torchrun (e.g. ``torchrun --nproc-per-node 2 -m floorline.cli train ...``) the processes
-    train data-parallel (DDP, gloo).
+    train data-parallel (DDP: gloo on CPU, nccl with one GPU per process).
     """
     from floorline.segmentation.data import AugmentConfig
-    from floorline.segmentation.train import TrainConfig, parse_size
+    from floorline.segmentation.train import TrainConfig, parse_size, resolve_device
     from floorline.segmentation.train import train as run_train
 
     config = TrainConfig(
@@ -101,9 +109,11 @@ def train(
         seed=seed,
         val_fraction=val_fraction,
         threads=threads,
+        device=device,
         augment=None if no_augment else AugmentConfig(),
     )
-    config.validate()  # an unknown model or bad number fails before the dataset is read
+    config.validate()  # an unknown model, bad number or missing GPU fails before the dataset is read
+    resolve_device(config.device)
     if not dataset.is_dir():
         raise InputError("dataset folder not found", path=dataset)
     if resume:
@@ -113,6 +123,7 @@ def train(
             "model_name": "model", "width": "width", "input_size": "input_size", "epochs": "epochs",
             "batch_size": "batch_size", "lr": "lr", "schedule": "schedule", "weight_decay": "weight_decay",
             "val_fraction": "val_fraction", "seed": "seed", "threads": "threads", "no_augment": "augment",
+            "device": "device",
         }  # fmt: skip
         full = config.to_dict()
         given = {

@@ -16,12 +16,14 @@ Repeatability: the seed fixes the model's initialisation (``torch.manual_seed`` 
 the data order (``DistributedSampler(seed=...)``, also with a single process) and every augmentation
 draw (seeded by ``(seed, epoch, index)``); ``num_workers`` is 0. With the same seed, data, thread count
 and torch build a run reproduces bit for bit, and resuming from ``last.pt`` gives the same weights as
-not stopping (the torch RNG state is stored too, for dropout).
+not stopping (the torch RNG state is stored too, for dropout). That holds on the CPU; on a GPU
+(``device="cuda"``, or ``"auto"`` when the torch build sees one) cuDNN's kernels are not bit-exact
+from run to run.
 
 Data parallel: launched by ``torchrun`` (``RANK``/``WORLD_SIZE`` in the environment) or inside an
-already initialised process group, the model is wrapped in ``DistributedDataParallel`` (gloo on CPU),
-each rank trains on its shard of every epoch, losses and validation counts are summed over ranks, and
-only rank 0 writes the run folder. At the end the replicas' parameters and buffers are compared and the
+already initialised process group, the model is wrapped in ``DistributedDataParallel`` (gloo on CPU,
+nccl with one GPU per rank), each rank trains on its shard of every epoch, losses and validation counts
+are summed over ranks, and only rank 0 writes the run folder. At the end the replicas' parameters and buffers are compared and the
 largest difference is stored in ``metrics.json`` (``ddp.replica_max_abs_diff``; 0.0 when in sync).
 """
 
@@ -49,6 +51,7 @@ from floorline.segmentation import MODEL_NAMES
 from floorline.segmentation.data import IGNORE, AugmentConfig, SegmentationFrames, split_by_world
 
 SCHEDULES = ("onecycle", "cosine")
+DEVICES = ("cpu", "cuda", "auto")
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,7 @@ class TrainConfig:
     augment: AugmentConfig | None = field(default_factory=AugmentConfig)
     cache: bool = True
     bn_frames: int = 256  # training frames (un-augmented) to re-estimate BatchNorm statistics on; 0 off
+    device: str = "auto"  # cpu, cuda or auto (cuda when this torch build sees a GPU, else cpu)
 
     def validate(self) -> None:
         if self.model not in MODEL_NAMES:
@@ -89,6 +93,8 @@ class TrainConfig:
             raise InputError(f"must be ≥ 0, got {self.bn_frames}", field="bn_frames")
         if self.threads is not None and self.threads < 1:
             raise InputError(f"must be ≥ 1, got {self.threads}", field="threads")
+        if self.device not in DEVICES:
+            raise InputError(f"must be one of {', '.join(DEVICES)}, got {self.device!r}", field="device")
         if self.augment is not None:
             self.augment.validate()
 
@@ -126,25 +132,48 @@ class _Dist:
     rank: int = 0
     world: int = 1
     owns_group: bool = False
+    comm: str = "cpu"  # where collective tensors live: cpu for gloo, the rank's GPU for nccl
 
     @property
     def active(self) -> bool:
         return self.world > 1
 
 
-def _setup_distributed() -> _Dist:
-    """Join torchrun's process group (gloo) when launched by it; reuse one that is already set up."""
+def resolve_device(name: str) -> torch.device:
+    """``cpu``, ``cuda`` or ``auto`` as a torch device; under torchrun ``cuda`` is the rank's own GPU
+    (``LOCAL_RANK``). Asking for ``cuda`` where this torch build sees none is an ``InputError``."""
+    if name not in DEVICES:
+        raise InputError(f"must be one of {', '.join(DEVICES)}, got {name!r}", field="device")
+    cuda = torch.cuda.is_available()
+    if name == "cuda" and not cuda:
+        raise InputError(
+            f"no CUDA device is visible to this torch build ({torch.__version__}); use --device cpu",
+            field="device",
+        )
+    if name == "cpu" or not cuda:
+        return torch.device("cpu")
+    return torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+
+
+def _setup_distributed(device: torch.device) -> _Dist:
+    """Join torchrun's process group when launched by it (gloo on CPU, nccl on GPUs); reuse one that is
+    already set up."""
     if dist.is_available() and dist.is_initialized():
-        return _Dist(dist.get_rank(), dist.get_world_size(), False)
+        comm = str(device) if dist.get_backend() == "nccl" else "cpu"
+        return _Dist(dist.get_rank(), dist.get_world_size(), False, comm)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1:
+        if device.type == "cuda":
+            torch.cuda.set_device(device)
+            dist.init_process_group("nccl")
+            return _Dist(dist.get_rank(), dist.get_world_size(), True, str(device))
         dist.init_process_group("gloo")
         return _Dist(dist.get_rank(), dist.get_world_size(), True)
     return _Dist()
 
 
 def _all_sum(values: list[float], ctx: _Dist) -> list[float]:
-    t = torch.tensor(values, dtype=torch.float64)
+    t = torch.tensor(values, dtype=torch.float64, device=ctx.comm)
     if ctx.active:
         dist.all_reduce(t, op=dist.ReduceOp.SUM)
     return t.tolist()
@@ -153,6 +182,7 @@ def _all_sum(values: list[float], ctx: _Dist) -> list[float]:
 def _replica_diff(model: torch.nn.Module, ctx: _Dist) -> float:
     """Largest |difference| of any parameter or buffer between the ranks (0 on one process)."""
     flat = torch.cat([t.detach().double().flatten() for t in (*model.parameters(), *model.buffers())])
+    flat = flat.to(ctx.comm)
     if not ctx.active:
         return 0.0
     hi, lo = flat.clone(), flat.clone()
@@ -168,7 +198,7 @@ def confusion_counts(pred: torch.Tensor, target: torch.Tensor) -> np.ndarray:
     """2×2 counts ``[true class, predicted class]`` over pixels whose target is not 255."""
     valid = target != IGNORE
     idx = target[valid] * 2 + pred[valid]
-    return torch.bincount(idx, minlength=4).reshape(2, 2).numpy().astype(np.int64)
+    return torch.bincount(idx, minlength=4).reshape(2, 2).cpu().numpy().astype(np.int64)
 
 
 def iou_from_confusion(conf: np.ndarray) -> tuple[float, dict[str, float]]:
@@ -205,8 +235,9 @@ def recalibrate_batchnorm(
     was_training = model.training
     model.train()
     mine = indices[ctx.rank :: ctx.world]
+    device = next(model.parameters()).device
     for start in range(0, len(mine), batch_size):
-        model(torch.stack([frames[i][0] for i in mine[start : start + batch_size]]))
+        model(torch.stack([frames[i][0] for i in mine[start : start + batch_size]]).to(device))
     for bn, momentum in zip(norms, momenta):
         bn.momentum = momentum
         if ctx.active:
@@ -222,10 +253,11 @@ def _validate(model: torch.nn.Module, frames: SegmentationFrames, ctx: _Dist, ba
     model.eval()
     conf = np.zeros((2, 2), np.int64)
     mine = list(range(ctx.rank, len(frames), ctx.world))
+    device = next(model.parameters()).device
     for start in range(0, len(mine), batch_size):
         items = [frames[i] for i in mine[start : start + batch_size]]
-        x = torch.stack([it[0] for it in items])
-        y = torch.stack([it[1] for it in items])
+        x = torch.stack([it[0] for it in items]).to(device)
+        y = torch.stack([it[1] for it in items]).to(device)
         conf += confusion_counts(model(x).argmax(dim=1), y)
     return np.asarray(_all_sum(conf.flatten().tolist(), ctx), dtype=np.int64).reshape(2, 2)
 
@@ -313,7 +345,7 @@ def _load_resume(out: Path, given: dict[str, Any]) -> dict[str, Any]:
     return state
 
 
-RESUME_MAY_CHANGE = ("threads", "cache")
+RESUME_MAY_CHANGE = ("threads", "cache", "device")
 
 
 def train(
@@ -329,7 +361,7 @@ def train(
 
     With ``resume`` the run continues after the epoch stored in ``out/last.pt``, with that run's
     config; a ``config`` given as well (a ``TrainConfig``, or a dict of just the options the user set)
-    must agree with it except for ``threads`` and ``cache``.
+    must agree with it except for ``threads``, ``cache`` and ``device``.
     ``on_epoch(record)`` is called on every rank after each epoch's checkpoint is written (an
     exception raised there stops the run as an interruption would). Returns the ``metrics.json``
     content. Under data parallelism every rank returns it; only rank 0
@@ -354,15 +386,16 @@ def train(
     if not resume and (out / "last.pt").exists():
         raise InputError("run folder already holds a run (use --resume to continue it)", path=out)
 
-    ctx = _setup_distributed()
+    device = resolve_device(config.device)
+    ctx = _setup_distributed(device)
     try:
-        return _train(dataset, out, config, state, ctx, progress, on_epoch)
+        return _train(dataset, out, config, state, ctx, device, progress, on_epoch)
     finally:
         if ctx.owns_group:
             dist.destroy_process_group()
 
 
-def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, Any]:
+def _train(dataset, out, config, state, ctx, device, progress, on_epoch) -> dict[str, Any]:
     from floorline.segmentation.models import create_model, save_checkpoint
 
     threads = config.threads or max(1, (os.cpu_count() or 1) // ctx.world)
@@ -370,6 +403,7 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
     seed_everything(config.seed)
     model = create_model(config.model, **_model_kwargs(config))
     input_size = tuple(model.config["input_size"])
+    model.to(device)
 
     split = split_by_world(dataset.frames, config.val_fraction, config.seed)
     train_set = SegmentationFrames(
@@ -385,7 +419,8 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
 
     net: torch.nn.Module = model
     if ctx.active:
-        net = torch.nn.parallel.DistributedDataParallel(model)
+        ids = [device.index] if device.type == "cuda" else None
+        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=ids)
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     if config.schedule == "onecycle":
         scheduler = torch.optim.lr_scheduler.OneCycleLR(
@@ -435,7 +470,7 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
                 "wall_s": wall_before + time.perf_counter() - t_start,
                 "threads": threads,
                 "processes": ctx.world,
-                "device": "cpu",
+                "device": str(device),
             },
             "parameters": sum(p.numel() for p in model.parameters()),
         }
@@ -463,6 +498,7 @@ def _train(dataset, out, config, state, ctx, progress, on_epoch) -> dict[str, An
                 total=steps_per_epoch, desc=f"epoch {epoch + 1}/{config.epochs}", file=sys.stderr, leave=False
             )
         for x, y in loader:
+            x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
             logits = net(x)
             n_valid = (y != IGNORE).sum()
             # sum / count rather than mean: a batch whose pixels are all ignored gives 0, not NaN
