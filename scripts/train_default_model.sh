@@ -6,10 +6,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
 FL=.venv/bin/floorline
-EPOCHS=${EPOCHS:-14}
+EPOCHS=${EPOCHS:-16}
 mkdir -p "$WORK"
-# 150 generated training worlds (train split: its own textures, colours and object kinds), 14 frames each
-[ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 150 --style mixed --seed 5000 --frames-per-world 14 \
+# 400 generated training worlds (train split: its own textures, colours and object kinds), 10 frames each;
+# many worlds with few frames each: every world draws its own texture tints, layouts and lighting
+[ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 400 --style mixed --seed 5000 --frames-per-world 10 \
     --split train --out "$WORK/train"
 # 10 unseen test-split worlds for the model card's figures (never used for training or selection)
 [ -f "$WORK/test/frames.jsonl" ] || $FL collect --generate 10 --style mixed --seed 1000 --frames-per-world 20 \

@@ -49,23 +49,22 @@ def run_segmentation_table(
     rows = []
     for name, spec in [*models, ("classic", "classic")]:
         row: dict[str, Any] = {"name": name, "model": spec}
-        n_runs = runs if not any(k in spec for k in ("segnet", "unet", "fcn32s")) else max(3, min(runs, 5))
-        row["timed_runs"] = n_runs
+        row["timed_runs"] = runs
         if spec == "classic":
             seg = load_segmenter("classic")
             row["params"] = 0
             row["torch_ms"] = None
             row["onnx_ms"] = None
-            row["numpy_ms"] = time_segmenter(seg, n=n_runs, warmup=2)
+            row["numpy_ms"] = time_segmenter(seg, n=runs, warmup=2)
             scored = seg
         else:
             onnx = load_segmenter(spec, backend="onnx", threads=2)
             row["params"] = getattr(onnx, "parameters", None)
-            row["onnx_ms"] = time_segmenter(onnx, n=n_runs, warmup=2 if n_runs < 10 else 3)
+            row["onnx_ms"] = time_segmenter(onnx, n=runs, warmup=3)
             if not str(spec).endswith(".onnx") and spec != "default":
                 torch_seg = load_segmenter(spec, backend="torch", threads=2)
                 row["params"] = row["params"] or getattr(torch_seg, "parameters", None)
-                row["torch_ms"] = time_segmenter(torch_seg, n=n_runs, warmup=2 if n_runs < 10 else 3)
+                row["torch_ms"] = time_segmenter(torch_seg, n=runs, warmup=3)
             else:
                 row["torch_ms"] = None
             scored = None if str(spec).startswith("init:") else onnx

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import sys
 import warnings
@@ -90,6 +91,11 @@ def export_onnx(
     module = DeployModule(model).eval()
     gen = torch.Generator().manual_seed(seed)
     example = torch.randint(0, 256, (1, h, w, 3), dtype=torch.uint8, generator=gen)
+    # The exporter's registry logs one line per torchvision op it skips; floorline never uses
+    # torchvision (not a dependency), so those lines are noise.
+    registry_log = logging.getLogger("torch.onnx._internal.exporter._registration")
+    level = registry_log.level
+    registry_log.setLevel(logging.ERROR)
     try:
         # The exporter prints progress and raises third-party warnings: keep stdout clean for --json.
         with warnings.catch_warnings(), contextlib.redirect_stdout(sys.stderr):
@@ -116,6 +122,7 @@ def export_onnx(
         with torch.inference_mode():
             ref = module(frame)[0].numpy()
     finally:
+        registry_log.setLevel(level)
         model.train(was_training)
     got = run_onnx_logits(path, frame.numpy())
     diff = float(np.max(np.abs(got - ref)))
