@@ -76,3 +76,38 @@ def test_bad_export_size(tmp_path, size):
     model = create_model("fast", width=0.5, input_size=(32, 24))
     with pytest.raises(InputError, match="input_size"):
         export_onnx(model, tmp_path / "x.onnx", input_size=size)
+
+
+def _perturbed(monkeypatch, fraction: float, size: float = 0.5):
+    """Make the ONNX side of the check return torch's logits with ``fraction`` of them moved by ``size``
+    (as a max-unpooling near-tie that rounds the other way moves a value to a neighbouring pixel)."""
+    import floorline.segmentation.export as export_mod
+
+    real = export_mod.run_onnx_logits
+
+    def fake(path, frame, threads=2):
+        got = real(path, frame, threads)
+        flat = got.reshape(-1)
+        n = max(1, round(fraction * flat.size))
+        flat[np.random.default_rng(0).choice(flat.size, n, replace=False)] += size
+        return got
+
+    monkeypatch.setattr(export_mod, "run_onnx_logits", fake)
+
+
+def test_segnet_check_tolerates_rare_unpooling_flips_only(tmp_path, monkeypatch):
+    from floorline.segmentation.errors import ExportError
+
+    torch.manual_seed(3)
+    segnet = create_model("segnet", width=0.0625, input_size=(64, 32)).eval()
+    fast = create_model("fast", width=0.5, input_size=(64, 48)).eval()
+    assert segnet.index_sensitive and not fast.index_sensitive
+    _perturbed(monkeypatch, fraction=0.0004)
+    # a few logits off by 0.5: the reported max shows it, SegNet passes, a continuous network does not
+    assert export_onnx(segnet, tmp_path / "s.onnx", input_size=(64, 32)) == pytest.approx(0.5, abs=0.01)
+    with pytest.raises(ExportError, match=r"differ from torch by 0\.5"):
+        export_onnx(fast, tmp_path / "f.onnx", input_size=(64, 48))
+    # widespread differences fail SegNet too, with the percentile and the class agreement named
+    _perturbed(monkeypatch, fraction=0.05)
+    with pytest.raises(ExportError, match=r"99th percentile.*of pixels agree"):
+        export_onnx(segnet, tmp_path / "s2.onnx", input_size=(64, 32))

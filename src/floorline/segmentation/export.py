@@ -79,7 +79,11 @@ def export_onnx(
 
     Returns the largest absolute difference between the ONNX and the torch logits on a random frame
     (0.0 when ``check`` is False). Raises ``ExportError`` when that difference exceeds ``tolerance``
-    times max(1, largest |logit|): float32 convolutions reorder sums, so the bound is relative.
+    times max(1, largest |logit|): float32 convolutions reorder sums, so the bound is relative. For an
+    ``index_sensitive`` model (SegNet: max-unpooling follows each window's argmax, so a near-tie that
+    rounds the other way moves a value by a pixel; measured on a trained SegNet at width 0.25, torch
+    float32 against torch float64 differs by up to 0.17 logit) the bound applies to the 99th
+    percentile of the differences instead, and 99.9 % of the pixels must get the same class.
     ``input_size`` is the size of the camera frames the graph accepts; the model's own working size
     (``model.config["input_size"]``) is applied inside the graph.
     """
@@ -125,9 +129,21 @@ def export_onnx(
         registry_log.setLevel(level)
         model.train(was_training)
     got = run_onnx_logits(path, frame.numpy())
-    diff = float(np.max(np.abs(got - ref)))
+    err = np.abs(got - ref)
+    diff = float(np.max(err))
     bound = tolerance * max(1.0, float(np.max(np.abs(ref))))
-    if not np.isfinite(diff) or diff > bound:
+    if not np.isfinite(diff):
+        raise ExportError(f"{path}: ONNX logits are not finite for {model.name}")
+    if model.index_sensitive:
+        p99 = float(np.percentile(err, 99))
+        agree = float(np.mean(got.argmax(axis=1) == ref.argmax(axis=1)))
+        if p99 > bound or agree < 0.999:
+            raise ExportError(
+                f"{path}: ONNX logits differ from torch by {p99:.3g} at the 99th percentile (allowed "
+                f"{bound:.3g}; max {diff:.3g}) and {100 * agree:.2f} % of pixels agree (need 99.9 %) "
+                f"for {model.name}"
+            )
+    elif diff > bound:
         raise ExportError(
             f"{path}: ONNX logits differ from torch by {diff:.3g} (allowed {bound:.3g}) for {model.name}"
         )

@@ -23,8 +23,9 @@ from run to run.
 Data parallel: launched by ``torchrun`` (``RANK``/``WORLD_SIZE`` in the environment) or inside an
 already initialised process group, the model is wrapped in ``DistributedDataParallel`` (gloo on CPU,
 nccl with one GPU per rank), each rank trains on its shard of every epoch, losses and validation counts
-are summed over ranks, and only rank 0 writes the run folder. At the end the replicas' parameters and buffers are compared and the
-largest difference is stored in ``metrics.json`` (``ddp.replica_max_abs_diff``; 0.0 when in sync).
+are summed over ranks, and only rank 0 writes the run folder. At the end the replicas' parameters and
+buffers are compared and the largest difference is stored in ``metrics.json``
+(``ddp.replica_max_abs_diff``; 0.0 when in sync).
 """
 
 from __future__ import annotations

@@ -90,6 +90,10 @@ class SegmentationModel(nn.Module, abc.ABC):
     name: ClassVar[str]
     size_multiple: ClassVar[int] = 1
     default_input_size: ClassVar[tuple[int, int]] = (640, 480)
+    #: True when the logits are discontinuous in the input by design: max-unpooling puts each value
+    #: at its window's argmax, so where two activations nearly tie, float rounding moves the value to
+    #: a neighbouring pixel. Two runtimes then agree on nearly all logits but not on every one.
+    index_sensitive: ClassVar[bool] = False
 
     def __init__(self, width: float = 1.0, input_size: tuple[int, int] | None = None) -> None:
         super().__init__()

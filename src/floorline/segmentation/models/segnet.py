@@ -22,6 +22,7 @@ _ENCODER = ((64, 64), (128, 128), (256, 256, 256), (512, 512, 512), (512, 512, 5
 
 class SegNet(SegmentationModel):
     name = "segnet"
+    index_sensitive = True
     size_multiple = 32
 
     def __init__(self, width: float = 1.0, input_size: tuple[int, int] | None = None) -> None:
