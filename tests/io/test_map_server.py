@@ -11,11 +11,9 @@ from PIL import Image
 from floorline.errors import InputError
 from floorline.io.map_server import OccupancyMap, load_map, save_map
 
-MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "maps" / "nav2"
 
-
-def _pgm(name: str) -> np.ndarray:
-    return np.asarray(Image.open(MAPS / f"{name}.pgm"))
+def _pgm(maps: Path, name: str) -> np.ndarray:
+    return np.asarray(Image.open(maps / f"{name}.pgm"))
 
 
 @pytest.mark.parametrize(
@@ -26,8 +24,8 @@ def _pgm(name: str) -> np.ndarray:
         ("warehouse", 1006, 1674, 0.03, (-15.1, -25.0, 0.0)),
     ],
 )
-def test_shared_maps_sizes_and_origins(name, width, height, res, origin):
-    m = load_map(MAPS / f"{name}.yaml")
+def test_shared_maps_sizes_and_origins(name, width, height, res, origin, nav2_maps):
+    m = load_map(nav2_maps / f"{name}.yaml")
     assert m.shape == (height, width)
     assert m.resolution == res
     assert m.origin == origin
@@ -38,25 +36,25 @@ def test_shared_maps_sizes_and_origins(name, width, height, res, origin):
 @pytest.mark.parametrize(
     ("name", "unknown_grey_is_unknown"), [("depot", False), ("tb3_sandbox", True), ("warehouse", True)]
 )
-def test_trinary_thresholds_against_pixels(name, unknown_grey_is_unknown):
+def test_trinary_thresholds_against_pixels(name, unknown_grey_is_unknown, nav2_maps):
     """Cells follow p = (255 - v)/255 against each YAML's thresholds; grey 205 (p = 0.196) is free
     under depot's free_thresh 0.25, unknown under 0.196 (tb3_sandbox) and 0.1 (warehouse)."""
-    m = load_map(MAPS / f"{name}.yaml")
-    img = np.flipud(_pgm(name))  # row 0 = bottom
+    m = load_map(nav2_maps / f"{name}.yaml")
+    img = np.flipud(_pgm(nav2_maps, name))  # row 0 = bottom
     assert np.array_equal(m.data == 100, img == 0)
     assert np.array_equal(m.data == -1, (img == 205) if unknown_grey_is_unknown else np.zeros_like(img, bool))
     assert np.array_equal(m.data == 0, (img >= 254) | ((img == 205) & (not unknown_grey_is_unknown)))
 
 
-def test_row_zero_is_the_bottom_of_the_image():
-    m = load_map(MAPS / "tb3_sandbox.yaml")
-    img = _pgm("tb3_sandbox")
+def test_row_zero_is_the_bottom_of_the_image(nav2_maps):
+    m = load_map(nav2_maps / "tb3_sandbox.yaml")
+    img = _pgm(nav2_maps, "tb3_sandbox")
     assert np.array_equal(m.data[0] == 100, img[-1] == 0)
     assert np.array_equal(m.data[-1] == 100, img[0] == 0)
 
 
-def test_world_cell_round_trip():
-    m = load_map(MAPS / "warehouse.yaml")
+def test_world_cell_round_trip(nav2_maps):
+    m = load_map(nav2_maps / "warehouse.yaml")
     rows = np.array([0, 10, 1673])
     cols = np.array([0, 500, 1005])
     x, y = m.cell_to_world(rows, cols)
@@ -77,8 +75,8 @@ def test_rotated_origin_round_trip():
 
 
 @pytest.mark.parametrize("name", ["depot", "tb3_sandbox"])
-def test_save_load_round_trip(tmp_path, name):
-    m = load_map(MAPS / f"{name}.yaml")
+def test_save_load_round_trip(tmp_path, name, nav2_maps):
+    m = load_map(nav2_maps / f"{name}.yaml")
     save_map(m, tmp_path / "copy.yaml")
     m2 = load_map(tmp_path / "copy.yaml")
     assert np.array_equal(m.data, m2.data)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,8 +10,6 @@ from floorline.mapping.errors import MappingInputError
 from floorline.mapping.prior_map import PriorMap
 from floorline.planning.global_path import plan_global
 from floorline.worlds.schema import Floor, Lighting, Walls, World
-
-MAPS = Path(__file__).resolve().parents[2].parent / "shared" / "maps" / "nav2"
 
 
 def test_wall_box_rasterisation_matches_the_slab_geometry():
@@ -57,8 +53,8 @@ def test_from_world_uses_walls_and_bounds():
     assert len(path.astar_xy) >= 2
 
 
-def test_map_server_map_plans_and_keeps_unknown_blocked():
-    occ_map = load_map(MAPS / "depot.yaml")
+def test_map_server_map_plans_and_keeps_unknown_blocked(nav2_maps):
+    occ_map = load_map(nav2_maps / "depot.yaml")
     prior = PriorMap.from_map(occ_map)
     grid = prior.planning_grid(1.0, inflate_m=0.2)
     assert grid.shape == (int(np.ceil(occ_map.shape[0] / 20)), int(np.ceil(occ_map.shape[1] / 20)))

@@ -4,19 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
 import yaml
 
 from floorline.navigation.episode import load_inputs, run_world
 
-MAPS = Path(__file__).resolve().parents[3] / "shared" / "maps" / "nav2"
 
-
-@pytest.mark.skipif(not (MAPS / "depot.yaml").is_file(), reason="shared/maps is not beside the checkout")
-def test_lidar_episode_on_the_depot_map_around_an_unmapped_box(tmp_path: Path) -> None:
+def test_lidar_episode_on_the_depot_map_around_an_unmapped_box(tmp_path: Path, nav2_maps) -> None:
     world = {
         "name": "depot-real-map",
-        "prior_map": str(MAPS / "depot.yaml"),
+        "prior_map": str(nav2_maps / "depot.yaml"),
         "walls": {"height": 1.2, "thickness": 0.1, "texture": "concrete"},
         "floor": {"texture": "concrete", "tile_m": 2.0},
         "obstacles": [

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from floorline.io.map_server import OccupancyMap, load_map
 from floorline.worlds.map_walls import boxes_cover_distance, clean_occupied, map_walls
 
-MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "maps" / "nav2"
 
-
-def test_depot_box_count_and_coverage():
-    m = load_map(MAPS / "depot.yaml")
+def test_depot_box_count_and_coverage(nav2_maps):
+    m = load_map(nav2_maps / "depot.yaml")
     boxes = map_walls(m)
     assert 300 <= len(boxes) <= 700  # DESIGN §5.5: ~500 outline boxes
     mask = clean_occupied(m.occupied)
@@ -24,9 +20,9 @@ def test_depot_box_count_and_coverage():
     assert d.max() <= 2 * m.resolution
 
 
-def test_boxes_do_not_invade_free_space_much():
+def test_boxes_do_not_invade_free_space_much(nav2_maps):
     """Independent check from the other side: a fine sample of free cells far from walls stays clear."""
-    m = load_map(MAPS / "depot.yaml")
+    m = load_map(nav2_maps / "depot.yaml")
     boxes = map_walls(m)
     from scipy import ndimage
 

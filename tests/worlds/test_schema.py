@@ -27,8 +27,6 @@ from floorline.worlds.schema import (
     world_from_dict,
 )
 
-MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "maps" / "nav2"
-
 BASE = {
     "name": "office-a",
     "walls": {
@@ -303,11 +301,11 @@ def test_wall_primitives_close_corners(tmp_path):
     assert primitive_distance(boxes[0], (0, 0)) == 0 and primitive_distance(boxes[3], (0, 0)) == 0
 
 
-def test_prior_map_walls_and_validation(tmp_path):
+def test_prior_map_walls_and_validation(tmp_path, nav2_maps):
     import shutil
 
     for f in ("tb3_sandbox.yaml", "tb3_sandbox.pgm"):
-        shutil.copy(MAPS / f, tmp_path / f)
+        shutil.copy(nav2_maps / f, tmp_path / f)
     d = {
         "name": "sandbox",
         "prior_map": "tb3_sandbox.yaml",
