@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from floorline.navigation.episode import load_inputs, run_world
-from floorline.navigation.navigator import Navigator, NavigatorConfig
-from floorline.navigation.perception import LidarPerception, OraclePerception
+from floorline.navigation.episode import EpisodeConfig, EpisodeRunner, load_inputs, run_world
+from floorline.perception.modes import LidarPerception, OraclePerception
 from floorline.sim import Simulator
 
 
@@ -36,14 +35,14 @@ def test_blocked_route_triggers_global_replan_and_the_other_way(two_routes) -> N
     world, rig = load_inputs(two_routes, None)
     sim = Simulator(world, rig, seed=0)
     try:
-        nav = Navigator(world, rig, LidarPerception(rig), NavigatorConfig(max_time_s=90.0))
-        first = nav.reference.xy.copy()
+        nav = EpisodeRunner(world, rig, LidarPerception(rig), EpisodeConfig(max_time_s=90.0))
+        first = nav.stack.reference.xy.copy()
         assert first[:, 1].max() < 2.8  # A* on the prior map takes the short, lower way
         result = nav.run(sim)
     finally:
         sim.close()
     assert result.replans >= 1, result.summary()
-    assert any("global replan" in e for e in result.events)
+    assert any(e.kind == "replan" for e in result.events)
     assert result.success and not result.collision, result.summary()
     assert result.trajectory[:, 1].max() > 4.8  # it went round the block by the upper corridor
 
@@ -74,7 +73,7 @@ class FlakySensors:
 
 
 def test_survives_dropped_and_black_frames_and_empty_scans(room_box) -> None:
-    from floorline.navigation.perception import SegmenterPerception
+    from floorline.perception.modes import SegmenterPerception
 
     world, rig = load_inputs(room_box, None)
 
@@ -94,18 +93,18 @@ def test_survives_dropped_and_black_frames_and_empty_scans(room_box) -> None:
     seg.sim = sim
     try:
         flaky = FlakySensors(sim)
-        nav = Navigator(
-            world, rig, SegmenterPerception(rig, seg, name="model"), NavigatorConfig(max_time_s=40.0)
+        nav = EpisodeRunner(
+            world, rig, SegmenterPerception(rig, seg, name="model"), EpisodeConfig(max_time_s=40.0)
         )
         result = nav.run(flaky)
-        events = " ".join(result.events)
+        events = " ".join(result.notes)
         assert "dropped frame" in events and "black or uniform frame" in events
         assert result.success and not result.collision, result.summary()
 
         flaky2 = FlakySensors(sim)
-        nav2 = Navigator(world, rig, LidarPerception(rig), NavigatorConfig(max_time_s=40.0))
+        nav2 = EpisodeRunner(world, rig, LidarPerception(rig), EpisodeConfig(max_time_s=40.0))
         result2 = nav2.run(flaky2)
-        assert "all-inf scan" in " ".join(result2.events)
+        assert "all-inf scan" in " ".join(result2.notes)
         assert result2.success and not result2.collision, result2.summary()
     finally:
         sim.close()

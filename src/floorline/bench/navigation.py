@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from floorline.navigation.episode import FAILURE_CAUSES
+
 STYLES = ("office", "home", "corridor")
 
 _PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
@@ -53,7 +55,7 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     """Run one episode (in a worker process); returns its summary row."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
-    from floorline.navigation.perception import make_perception
+    from floorline.perception.modes import make_perception
     from floorline.rig import RigConfig
     from floorline.worlds.generator import generate_world
 
@@ -74,7 +76,7 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
         folder = Path(spec.failures_dir) / f"{spec.mode}-{world.name}"
         write_navigation_report(folder, world, rig, result, spec.mode)
         row["report"] = str(folder)
-        row["events"] = result.events[:20]
+        row["events"] = [str(e) for e in result.events[:20]]
     return row
 
 
@@ -84,8 +86,9 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     for mode in dict.fromkeys(r["mode"] for r in rows):
         rs = [r for r in rows if r["mode"] == mode]
         ok = [r for r in rs if r["success"]]
-        ratio = [r["path_length_m"] / r["shortest_path_m"] for r in ok if r["shortest_path_m"] > 0]
-        clear = [r["min_clearance_m"] for r in rs if math.isfinite(r["min_clearance_m"])]
+        ratio = [r["path_length_m"] / r["shortest_path_m"] for r in ok if (r["shortest_path_m"] or 0) > 0]
+        clear = [r["min_clearance_m"] for r in rs if r["min_clearance_m"] is not None and math.isfinite(r["min_clearance_m"])]
+        causes = {c: sum(r.get("failure_cause") == c for r in rs) for c in FAILURE_CAUSES}
         per = [r["perception_ms"]["median"] for r in rs if r["perception_ms"]["median"] is not None]
         pla = [r["planning_ms"]["median"] for r in rs if r["planning_ms"]["median"] is not None]
         out[mode] = {
@@ -100,6 +103,8 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "time_to_goal_s": float(np.mean([r["time_s"] for r in ok])) if ok else None,
             "perception_ms": float(np.median(per)) if per else None,
             "planning_ms": float(np.median(pla)) if pla else None,
+            "failure_causes": causes,
+            "recoveries": int(sum(r.get("recoveries", 0) for r in rs)),
             "failures": [r["world"] for r in rs if not r["success"]],
         }
     return out
@@ -148,13 +153,15 @@ def markdown_table(result: dict[str, Any]) -> str:
         return "–" if v is None else format(v, fmt)
 
     lines = [
-        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m | time to goal s | perception ms | planning ms |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m | time to goal s | perception ms | planning ms | failures: missed obstacle / false obstacle / planner / controller / recovery exhausted |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for mode, m in result["per_mode"].items():
         lines.append(
             f"| {mode} | {m['episodes']} | {m['success_pct']:.0f} | {m['collision_pct']:.0f} | {m['spl']:.3f} | "
             f"{f(m['path_ratio'], '.3f')} | {f(m['min_clearance_m'], '.3f')} / {f(m['median_min_clearance_m'], '.3f')} | "
-            f"{f(m['time_to_goal_s'], '.1f')} | {f(m['perception_ms'], '.1f')} | {f(m['planning_ms'], '.1f')} |"
+            f"{f(m['time_to_goal_s'], '.1f')} | {f(m['perception_ms'], '.1f')} | {f(m['planning_ms'], '.1f')} | "
+            + " / ".join(str(m["failure_causes"].get(c, 0)) for c in FAILURE_CAUSES)
+            + " |"
         )
     return "\n".join(lines)

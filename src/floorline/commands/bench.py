@@ -63,7 +63,7 @@ def navigation(episodes, seed, modes, model, workers, max_time, out_dir, as_json
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
     from floorline.bench.navigation import markdown_table, run_benchmark
     from floorline.errors import InputError
-    from floorline.navigation.perception import MODES
+    from floorline.perception.modes import MODES
 
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
     bad = [m for m in mode_list if m not in MODES]

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from floorline.navigation.perception import MODES
+from floorline.perception.modes import MODES
 
 
 @click.command()

@@ -38,35 +38,35 @@ def _stats(values: list[float]) -> dict[str, float | None]:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
     """Plan WORLD's route: A* + spline reference, then local plans with oracle perception."""
-    from floorline.navigation.episode import load_inputs
-    from floorline.navigation.navigator import Navigator, NavigatorConfig
-    from floorline.navigation.perception import make_perception
+    from floorline.navigation.episode import EpisodeConfig, EpisodeRunner, load_inputs
+    from floorline.perception.modes import make_perception
     from floorline.planning.global_path import plan_global
     from floorline.sim import Simulator
 
     world, rig = load_inputs(world_path, rig_path)
+    runner = EpisodeRunner(
+        world,
+        rig,
+        make_perception("oracle", rig),
+        EpisodeConfig(max_time_s=max_time, keep_plans=True, record_every=1),
+    )
+    nav = runner.stack
+    gp = plan_global(nav.grid, np.asarray(world.start[:2]), nav.goal)
+    reference0 = nav.reference
     sim = Simulator(world, rig, seed=0)
     try:
-        nav = Navigator(
-            world,
-            rig,
-            make_perception("oracle", rig),
-            NavigatorConfig(max_time_s=max_time, keep_plans=True, record_every=1),
-        )
-        gp = plan_global(nav.grid, np.asarray(world.start[:2]), nav.goal)
-        reference0 = nav.reference
-        result = nav.run(sim)
-        # The planner's own promise: every drivable plan keeps the robot's disc off the obstacle points
-        # it was given (what perception had not seen yet it cannot avoid; the driven path shows that).
-        from scipy.spatial import cKDTree
-
-        worst = np.inf
-        for _, lp, pts in result.local_plans:
-            if lp.drivable and len(lp.xy) and pts is not None and len(pts):
-                worst = min(worst, float(cKDTree(pts).query(lp.xy)[0].min()))
+        result = runner.run(sim)
     finally:
         sim.close()
-    cyc = result.cycles
+    # The planner's own promise: every drivable plan keeps the robot's disc off what its costmap held
+    # (what perception had not seen yet it cannot avoid; the driven path shows that).
+    plan_clear = [c.plan_clearance_m for c in result.cycles if c.plan_clearance_m is not None]
+    worst = float(min(plan_clear)) if plan_clear else np.inf
+    cyc = [
+        {"occupancy": c.costmap_ms, "rough_path": c.rough_path_ms, "bounds": c.bounds_ms, "qp": c.qp_ms,
+         "total": c.total_ms, "replan": c.replan_ms, "qp_iterations": c.qp_iterations}
+        for c in result.cycles if c.plan_ms > 0
+    ]  # fmt: skip
     out = {
         "world": world.name,
         "reference_length_m": round(float(reference0.length), 3),
@@ -74,10 +74,11 @@ def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
         "collision_free": bool(not result.collision and result.min_clearance_m >= 0.0),
         "driven_min_clearance_m": round(float(result.min_clearance_m), 4),
         "plan_min_distance_to_given_obstacles_m": round(float(worst), 4) if np.isfinite(worst) else None,
+        "plan_min_costmap_clearance_m": round(float(worst), 4) if np.isfinite(worst) else None,
         "robot_radius_m": rig.robot.radius_m,
         "reached_goal": bool(result.success),
         "stage_ms": {
-            k: _stats([c[k] for c in cyc]) for k in ("occupancy", "rough_path", "bounds", "qp", "total")
+            k: _stats([c[k] for c in cyc]) for k in ("occupancy", "rough_path", "bounds", "qp", "replan", "total")
         },
         "qp_iterations": {"median": float(np.median([c["qp_iterations"] for c in cyc])) if cyc else None},
         "statuses": result.plan_statuses,
@@ -101,15 +102,18 @@ def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
         plot_obstacles_and_map(out_dir / "obstacles_occupancy.png", world, all_pts, result.occupancy)
         # The cycle that swerves furthest from the reference shows the avoidance best.
         best, swerve = None, -1.0
-        for pose, lp, pts_ in result.local_plans:
+        for pose, lp, ref in result.local_plans:
             if lp.drivable and len(lp.s) > 5:
                 w = float(np.max(np.abs(lp.l)))
                 if w > swerve:
-                    best, swerve = (pose, lp, pts_), w
+                    best, swerve = (pose, lp, ref), w
         if best is not None:
-            plot_local_plan(
-                out_dir / "local_plan.png", nav.reference, best[0], best[1], best[2], rig.robot.radius_m
-            )
+            # What the costmap held near that pose: credible obstacle cells and the walls' cells.
+            cm = nav.costmap
+            walls = cm.static_points()
+            near = np.hypot(*(walls - best[0][:2]).T) < 8.0
+            pts_ = np.vstack([cm.credible_points(), walls[near]])
+            plot_local_plan(out_dir / "local_plan.png", best[2], best[0], best[1], pts_, rig.robot.radius_m)
         plot_topview(
             out_dir / "topview.png",
             world,

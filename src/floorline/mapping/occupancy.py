@@ -200,8 +200,13 @@ class OccupancyGrid:
         return (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
 
     # --- update ------------------------------------------------------------------------------
-    def update(self, frame: FrameObstacles) -> None:
-        """Fold one frame's rays into the grid (all rays at once; see the module docstring)."""
+    def update(self, frame: FrameObstacles, weights: ArrayLike | None = None, *, kernel: str = "auto") -> None:
+        """Fold one frame's rays into the grid (all rays at once; see the module docstring).
+
+        ``weights`` (one per ray, in [0, 1]; default 1) scale both increments: a ray the segmenter is
+        unsure of moves the map less. ``kernel``: ``"numba"`` (compiled, the default when numba is
+        importable) or ``"numpy"`` (the vectorised reference); both give the same cells and values.
+        """
         cfg = self.config
         cam = np.asarray(frame.camera_xy, dtype=float).reshape(2)
         end = np.asarray(frame.end_xy, dtype=float).reshape(-1, 2)
@@ -209,12 +214,15 @@ class OccupancyGrid:
         hit = np.asarray(frame.is_obstacle, dtype=bool).reshape(-1)
         near = getattr(frame, "near_dist", None)
         near = np.zeros(len(end)) if near is None else np.asarray(near, dtype=float).reshape(-1)
-        if not (len(end) == len(dist) == len(hit) == len(near)):
+        w = np.ones(len(end)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+        if not (len(end) == len(dist) == len(hit) == len(near) == len(w)):
             raise MappingInputError(
-                "end_xy, dist, is_obstacle and near_dist must have one entry per ray", field="frame"
+                "end_xy, dist, is_obstacle, near_dist and weights must have one entry per ray", field="frame"
             )
-        ok = np.isfinite(end).all(axis=1) & np.isfinite(dist)
-        end, dist, hit, near = end[ok], dist[ok], hit[ok], near[ok]
+        if not np.all(np.isfinite(cam)):
+            return
+        ok = np.isfinite(end).all(axis=1) & np.isfinite(dist) & np.isfinite(w)
+        end, dist, hit, near, w = end[ok], dist[ok], hit[ok], near[ok], np.clip(w[ok], 0.0, 1.0)
         if len(end) == 0:
             return
         # Cut rays at the grid's own trusted range; a cut ray ends in free space.
@@ -224,37 +232,26 @@ class OccupancyGrid:
             end[long] = cam + (end[long] - cam) * (cfg.max_range_m / dist[long])[:, None]
             dist = np.where(long, cfg.max_range_m, dist)
             hit = hit & ~long
-
         r0, c0 = self.cell_of(cam)
         r1, c1 = self.cell_of(end)
-        ray, i, cx, ry = bresenham_rays(int(c0[0]), int(r0[0]), c1, r1)
-        last = i == np.maximum(np.abs(c1 - c0[0]), np.abs(r1 - r0[0]))[ray]
-        is_hit_cell = last & hit[ray]
         d_eff = np.maximum(dist, cfg.min_dist_m)
-        # Blind zone: cells whose centre is nearer than the column's first visible floor stay untouched.
-        centres_x = self.origin[0] + (cx + 0.5) * self.resolution
-        centres_y = self.origin[1] + (ry + 0.5) * self.resolution
-        d_cell = np.hypot(centres_x - cam[0], centres_y - cam[1])
-        seen = (d_cell >= near[ray] - 0.5 * self.resolution) | is_hit_cell
-        keep = self.inside(ry, cx) & seen
-        ray, cx, ry, is_hit_cell = ray[keep], cx[keep], ry[keep], is_hit_cell[keep]
-        if len(ray) == 0:
-            return
-
-        # Aggregate in a scratch window around the frame's cells: one value per cell and sign.
-        rmin, rmax, cmin, cmax = ry.min(), ry.max(), cx.min(), cx.max()
-        wh, ww = int(rmax - rmin + 1), int(cmax - cmin + 1)
-        local = (ry - rmin) * ww + (cx - cmin)
-        hit_inc = np.zeros(wh * ww)
-        miss_dec = np.zeros(wh * ww)
-        np.maximum.at(hit_inc, local[is_hit_cell], (cfg.k_hit / d_eff)[ray[is_hit_cell]])
-        np.maximum.at(miss_dec, local[~is_hit_cell], (cfg.k_miss / d_eff)[ray[~is_hit_cell]])
-        delta = np.where(hit_inc > 0, hit_inc, -miss_dec).reshape(wh, ww)
-        touched = (hit_inc > 0) | (miss_dec > 0)
-        win = (slice(int(rmin), int(rmax) + 1), slice(int(cmin), int(cmax) + 1))
-        sub = self.logodds[win]
-        np.clip(sub + delta, cfg.l_min, cfg.l_max, out=sub)
-        self.observed[win] |= touched.reshape(wh, ww)
+        inc = w * cfg.k_hit / d_eff
+        dec = w * cfg.k_miss / d_eff
+        # Blind zone: cells whose centre is nearer than the column's first visible floor stay
+        # untouched; compared as squared distances in cells.
+        near_c2 = np.maximum(near / self.resolution - 0.5, 0.0) ** 2
+        # Camera position in cell units relative to the centre of its own cell.
+        cam_off = (cam - self.origin) / self.resolution - np.array([c0[0] + 0.5, r0[0] + 0.5])
+        use_numba = kernel == "numba" or (kernel == "auto" and _numba_kernel() is not None)
+        args = (self.logodds, self.observed, int(r0[0]), int(c0[0]), float(cam_off[1]), float(cam_off[0]),
+                r1.astype(np.int64), c1.astype(np.int64), hit, inc, dec, near_c2, float(cfg.l_min), float(cfg.l_max))  # fmt: skip
+        if use_numba:
+            fn = _numba_kernel()
+            if fn is None:
+                raise MappingInputError("numba is not installed", field="kernel")
+            fn(*args)
+        else:
+            _apply_rays_numpy(*args)
 
     # --- queries -----------------------------------------------------------------------------
     def probability(self) -> NDArray[np.float64]:
@@ -282,3 +279,107 @@ class OccupancyGrid:
             origin=(float(self.origin[0]), float(self.origin[1]), 0.0),
             occupied_thresh=self.config.threshold_prob,
         )
+
+
+def _apply_rays_numpy(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max) -> None:  # type: ignore[no-untyped-def]
+    """Vectorised reference of the per-frame update (see :meth:`OccupancyGrid.update`)."""
+    ny, nx = logodds.shape
+    ray, i, cx, ry = bresenham_rays(c0, r0, c1, r1)
+    last = i == np.maximum(np.abs(c1 - c0), np.abs(r1 - r0))[ray]
+    is_hit_cell = last & hit[ray]
+    d2 = (cx - c0 - cam_dc) ** 2 + (ry - r0 - cam_dr) ** 2
+    seen = (d2 >= near_c2[ray]) | is_hit_cell
+    keep = (ry >= 0) & (ry < ny) & (cx >= 0) & (cx < nx) & seen
+    ray, cx, ry, is_hit_cell = ray[keep], cx[keep], ry[keep], is_hit_cell[keep]
+    if len(ray) == 0:
+        return
+    # Aggregate in a scratch window around the frame's cells: one value per cell and sign.
+    rmin, rmax, cmin, cmax = ry.min(), ry.max(), cx.min(), cx.max()
+    wh, ww = int(rmax - rmin + 1), int(cmax - cmin + 1)
+    local = (ry - rmin) * ww + (cx - cmin)
+    hit_inc = np.zeros(wh * ww)
+    miss_dec = np.zeros(wh * ww)
+    np.maximum.at(hit_inc, local[is_hit_cell], inc[ray[is_hit_cell]])
+    np.maximum.at(miss_dec, local[~is_hit_cell], dec[ray[~is_hit_cell]])
+    hit_any = np.zeros(wh * ww, dtype=bool)
+    hit_any[local[is_hit_cell]] = True
+    delta = np.where(hit_any, hit_inc, -miss_dec).reshape(wh, ww)
+    touched = np.zeros(wh * ww, dtype=bool)
+    touched[local] = True
+    win = (slice(int(rmin), int(rmax) + 1), slice(int(cmin), int(cmax) + 1))
+    sub = logodds[win]
+    np.clip(sub + delta, l_min, l_max, out=sub)
+    observed[win] |= touched.reshape(wh, ww)
+
+
+_NUMBA_KERNEL: list = []
+
+
+def _numba_kernel():  # type: ignore[no-untyped-def]
+    """The compiled kernel (built on first use), or None without numba."""
+    if _NUMBA_KERNEL:
+        return _NUMBA_KERNEL[0]
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency; the numpy path stays exact
+        _NUMBA_KERNEL.append(None)
+        return None
+
+    @numba.njit(cache=True, nogil=True)
+    def apply(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max):  # type: ignore[no-untyped-def]
+        ny, nx = logodds.shape
+        n = len(r1)
+        # Bounding box of all rays (clipped to the grid), for the per-frame scratch arrays.
+        rmin, rmax, cmin, cmax = r0, r0, c0, c0
+        for k in range(n):
+            rmin = min(rmin, r1[k])
+            rmax = max(rmax, r1[k])
+            cmin = min(cmin, c1[k])
+            cmax = max(cmax, c1[k])
+        rmin, cmin = max(rmin, 0), max(cmin, 0)
+        rmax, cmax = min(rmax, ny - 1), min(cmax, nx - 1)
+        if rmax < rmin or cmax < cmin:
+            return
+        wh, ww = rmax - rmin + 1, cmax - cmin + 1
+        hit_inc = np.zeros((wh, ww))
+        miss_dec = np.zeros((wh, ww))
+        is_hit = np.zeros((wh, ww), dtype=np.bool_)
+        touched = np.zeros((wh, ww), dtype=np.bool_)
+        for k in range(n):
+            dx, dy = c1[k] - c0, r1[k] - r0
+            adx, ady = abs(dx), abs(dy)
+            steep = ady > adx
+            dmaj, dmin = (ady, adx) if steep else (adx, ady)
+            sx = 1 if dx >= 0 else -1
+            sy = 1 if dy >= 0 else -1
+            for i in range(dmaj + 1):
+                # Closed-form Bresenham (the same cells as ``bresenham_rays``).
+                minor = (2 * i * dmin + dmaj - 1) // (2 * dmaj) if dmaj > 0 else 0
+                if steep:
+                    x, y = c0 + sx * minor, r0 + sy * i
+                else:
+                    x, y = c0 + sx * i, r0 + sy * minor
+                if y < rmin or y > rmax or x < cmin or x > cmax:
+                    continue
+                end_hit = i == dmaj and hit[k]
+                if not end_hit:
+                    d2 = (x - c0 - cam_dc) ** 2 + (y - r0 - cam_dr) ** 2
+                    if d2 < near_c2[k]:
+                        continue
+                ly, lx = y - rmin, x - cmin
+                touched[ly, lx] = True
+                if end_hit:
+                    is_hit[ly, lx] = True
+                    if inc[k] > hit_inc[ly, lx]:
+                        hit_inc[ly, lx] = inc[k]
+                elif dec[k] > miss_dec[ly, lx]:
+                    miss_dec[ly, lx] = dec[k]
+        for a in range(wh):
+            for b in range(ww):
+                if touched[a, b]:
+                    v = logodds[rmin + a, cmin + b] + (hit_inc[a, b] if is_hit[a, b] else -miss_dec[a, b])
+                    logodds[rmin + a, cmin + b] = min(max(v, l_min), l_max)
+                    observed[rmin + a, cmin + b] = True
+
+    _NUMBA_KERNEL.append(apply)
+    return apply

@@ -1,6 +1,6 @@
 """Key obstacle points of a drivable mask, in the world frame (DESIGN §5.3, paper Sec. IV-C).
 
-One ray per image column: the column scan (``segmentation.boundary.key_obstacle_pixels``) gives the
+One ray per image column: the column scan (``perception.column_scan.key_obstacle_pixels``) gives the
 first non-drivable pixel above the bottom run of drivable pixels. Its lower edge, ``v = row + 0.5``
 (the junction between the last floor pixel and the obstacle), is intersected with the floor plane
 z = 0 through the camera pose ``T_map_optical = pose2d_to_T(pose) @ T_base_optical``.
@@ -66,8 +66,8 @@ def key_pixel_rows(
     mask: ArrayLike, horizon_row: float | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Per column, the key obstacle pixel's row (or, without one, the topmost visible floor row, −1 when
-    the column sees no floor) and whether the column has an obstacle: ``segmentation.boundary``'s scan."""
-    from floorline.segmentation.boundary import key_obstacle_pixels
+    the column sees no floor) and whether the column has an obstacle: ``perception.column_scan``'s scan."""
+    from floorline.perception.column_scan import key_obstacle_pixels
 
     rows, has = key_obstacle_pixels(np.asarray(mask), horizon_row=horizon_row)
     return np.asarray(rows, dtype=float), np.asarray(has, dtype=bool)

@@ -31,7 +31,6 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from floorline.planning.bounds import lateral_bounds
 from floorline.planning.frenet import frenet_to_cartesian, frenet_to_states, states_to_frenet
@@ -45,10 +44,11 @@ from floorline.planning.piecewise_jerk import (
 )
 from floorline.planning.reference_line import ReferenceLine
 from floorline.planning.rough_path import (
+    ClearanceField,
+    PointClearance,
     RoughPathConfig,
     lateral_grid,
     lateral_samples,
-    obstacle_tree,
     rough_path,
 )
 
@@ -60,7 +60,10 @@ class LocalPlannerConfig:
     """Local planner parameters (SI units).
 
     ``horizon``/``ds``: planning length and station step [m]. ``radius``: robot radius [m];
-    ``buffer``: extra clearance the bounds keep [m]. ``lateral_step``, ``corridor_half_width``: DP
+    ``buffer``: extra clearance the bounds keep where there is room [m]; ``margin``: the least
+    clearance beyond ``radius`` any plan keeps [m] — the rough path's infeasibility threshold and the
+    bounds' width in doors and gaps, where ``radius + buffer`` does not fit (the layered costmap's
+    lethal radius, so the global planner and this planner judge a gap alike). ``lateral_step``, ``corridor_half_width``: DP
     lateral grid step and half-range, also the cap on the bounds [m]. ``d0``, ``w1..w3``, ``max_step``:
     the paper's Eq. 8 (see :mod:`rough_path`). ``weights``/``limits``: the QP. ``dynamic_gain``,
     ``deviation_full`` [m], ``obstacle_far`` [m]: the dynamic ``w_l``. ``stitch_distance`` [m],
@@ -75,6 +78,7 @@ class LocalPlannerConfig:
     ds: float = 0.2
     radius: float = 0.25
     buffer: float = 0.1
+    margin: float = 0.0
     lateral_step: float = 0.05
     corridor_half_width: float = 2.0
     d0: float = 1.0
@@ -104,7 +108,7 @@ class LocalPlannerConfig:
             ds=self.ds,
             dl=self.lateral_step,
             l_max=self.corridor_half_width,
-            radius=self.radius,
+            radius=self.radius + self.margin,
             d0=self.d0,
             w1=self.w1,
             w2=self.w2,
@@ -203,8 +207,8 @@ class LocalPlanner:
             message=message,
         )
 
-    def _min_clearance(self, s: np.ndarray, l: np.ndarray, tree: cKDTree | None) -> float:
-        """Smallest world-frame distance from the path (densified in s) to an obstacle point [m]."""
+    def _min_clearance(self, s: np.ndarray, l: np.ndarray, tree: ClearanceField | None) -> float:
+        """Smallest world-frame distance from the path (densified in s) to an obstacle [m]."""
         if tree is None or len(s) < 1:
             return float("inf")
         k = max(1, self.config.collision_substeps)
@@ -214,10 +218,10 @@ class LocalPlanner:
             ll = np.interp(u, np.arange(len(s)), l)
         else:
             ss, ll = s, l
-        d, _ = tree.query(frenet_to_cartesian(self.ref, ss, ll))
+        d = tree.clearance(frenet_to_cartesian(self.ref, ss, ll))
         return float(np.min(d))
 
-    def _previous_still_free(self, s_robot: float, tree: cKDTree | None) -> bool:
+    def _previous_still_free(self, s_robot: float, tree: ClearanceField | None) -> bool:
         p = self.previous
         if p is None or len(p.s) < 2:
             return False
@@ -254,23 +258,29 @@ class LocalPlanner:
         lo[bad], hi[bad] = l_min[bad], l_max[bad]
         return lo, hi
 
-    def plan(self, pose: np.ndarray, obstacle_points_xy: np.ndarray | None, v: float = 0.0) -> LocalPlan:
-        """Plan from ``pose`` = (x, y, yaw) [m, m, rad] around ``obstacle_points_xy`` (N, 2) world [m]
-        at speed ``v`` [m/s] (only used for ``latency_s``)."""
+    def plan(
+        self, pose: np.ndarray, obstacle_points_xy: np.ndarray | ClearanceField | None, v: float = 0.0
+    ) -> LocalPlan:
+        """Plan from ``pose`` = (x, y, yaw) [m, m, rad] around ``obstacle_points_xy`` — (N, 2) world
+        points [m], or a :class:`ClearanceField` such as the layered costmap — at speed ``v`` [m/s]
+        (only used for ``latency_s``)."""
         t0 = time.perf_counter()
         c = self.config
         pose = np.asarray(pose, dtype=float).reshape(-1)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
             xy0 = pose[:2] if pose.size >= 2 else np.full(2, np.nan)
             return self._stop(xy0, t0, {}, f"pose must be 3 finite numbers, got {pose.tolist()}")
-        try:
-            pts = np.asarray(obstacle_points_xy if obstacle_points_xy is not None else [], dtype=float)
-            pts = pts.reshape(-1, 2) if pts.size else np.empty((0, 2))
-            if pts.ndim != 2 or pts.shape[1] != 2:
-                raise ValueError(pts.shape)
-        except (ValueError, TypeError) as exc:
-            return self._stop(pose[:2], t0, {}, f"obstacle points are not (N, 2): {exc}")
-        tree = obstacle_tree(pts)
+        if isinstance(obstacle_points_xy, ClearanceField):
+            tree: ClearanceField | None = obstacle_points_xy
+        else:
+            try:
+                pts = np.asarray(obstacle_points_xy if obstacle_points_xy is not None else [], dtype=float)
+                pts = pts.reshape(-1, 2) if pts.size else np.empty((0, 2))
+                if pts.ndim != 2 or pts.shape[1] != 2:
+                    raise ValueError(pts.shape)
+            except (ValueError, TypeError) as exc:
+                return self._stop(pose[:2], t0, {}, f"obstacle points are not (N, 2): {exc}")
+            tree = PointClearance(pts) if len(pts) else None
 
         # Robot state in the Frenet frame; clip l′, l″ to the limits (a robot facing sideways has
         # |l′| → ∞) so the QP's initial state stays meaningful.
@@ -307,7 +317,9 @@ class LocalPlanner:
         )
         rough = rough_path(grid, init[0], self._rough_cfg)
         t2 = time.perf_counter()
-        bnds = lateral_bounds(grid, rough, c.radius, c.buffer, c.corridor_half_width)
+        # Preferred clearance radius + buffer where there is room, radius + margin in gaps.
+        bnds = lateral_bounds(grid, rough, c.radius + c.margin, max(c.buffer - c.margin, 0.0),
+                              c.corridor_half_width)  # fmt: skip
         t3 = time.perf_counter()
         rough_t = (stations, rough.l)
         bounds_t = self._pin_goal(stations, s0, bnds.l_min, bnds.l_max)

@@ -22,6 +22,7 @@ ambiguous far from the line; the world-frame distance is the one the collision c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -84,16 +85,43 @@ def obstacle_tree(points_xy: np.ndarray) -> cKDTree | None:
     return cKDTree(pts) if len(pts) else None
 
 
+@runtime_checkable
+class ClearanceField(Protocol):
+    """Anything that answers "how far is the nearest obstacle?" for world points: the layered
+    costmap (:class:`floorline.mapping.costmap.LayeredCostmap`) or a set of obstacle points."""
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        """(N,) distance [m] from (N, 2) world points [m] to the nearest obstacle (may be capped)."""
+        ...
+
+
+class PointClearance:
+    """A :class:`ClearanceField` over obstacle points (N, 2) [m]: KD-tree nearest-neighbour distance,
+    ``inf`` beyond ``max_range`` (a KD-tree query is cut there, which is all the planners need)."""
+
+    def __init__(self, points_xy: np.ndarray, max_range: float = np.inf) -> None:
+        self.tree = obstacle_tree(points_xy)
+        self.max_range = float(max_range)
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if self.tree is None:
+            return np.full(len(xy), np.inf)
+        d, _ = self.tree.query(xy, distance_upper_bound=self.max_range)
+        return d
+
+
 def lateral_grid(
     ref: ReferenceLine,
     s_stations: np.ndarray,
     l_samples: np.ndarray,
-    tree: cKDTree | None,
+    tree: cKDTree | ClearanceField | None,
     max_range: float,
     free_beyond_s: float | None = None,
 ) -> LateralGrid:
     """Grid of world points and clearances; stations with ``s > free_beyond_s`` get ``inf`` clearance
-    (beyond the goal the straight extension of the line is not driven, see ``LocalPlanner``)."""
+    (beyond the goal the straight extension of the line is not driven, see ``LocalPlanner``).
+    ``tree`` is a KD-tree of obstacle points or any :class:`ClearanceField` (the costmap)."""
     s_stations = np.asarray(s_stations, dtype=float)
     l_samples = np.asarray(l_samples, dtype=float)
     # The reference is evaluated once per station; each lateral sample is then (rx − l sinθ, ry + l cosθ).
@@ -104,9 +132,11 @@ def lateral_grid(
     S = xs
     if tree is None:
         clearance = np.full(S.shape, np.inf)
-    else:
+    elif isinstance(tree, cKDTree):
         d, _ = tree.query(xy.reshape(-1, 2), distance_upper_bound=max_range)
         clearance = d.reshape(S.shape)
+    else:
+        clearance = np.asarray(tree.clearance(xy.reshape(-1, 2)), dtype=float).reshape(S.shape)
     if free_beyond_s is not None:
         clearance[s_stations > free_beyond_s] = np.inf
     return LateralGrid(s=s_stations, l=l_samples, xy=xy, clearance=clearance)

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from floorline.segmentation.errors import SegmentationInputError
+from floorline.perception.errors import PerceptionInputError
 
 DRIVABLE = 1
 
@@ -37,7 +37,7 @@ def key_obstacle_pixels(mask: np.ndarray, horizon_row: float | None = None) -> t
     """
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.shape[0] < 1 or mask.shape[1] < 1:
-        raise SegmentationInputError(f"expected an HxW mask, got shape {mask.shape}", field="mask")
+        raise PerceptionInputError(f"expected an HxW mask, got shape {mask.shape}", field="mask")
     h = mask.shape[0]
     blocked = mask != DRIVABLE
     # first non-drivable pixel counting up from the bottom: argmax over the flipped column
@@ -50,7 +50,7 @@ def key_obstacle_pixels(mask: np.ndarray, horizon_row: float | None = None) -> t
     else:
         horizon = float(horizon_row)
         if not math.isfinite(horizon):
-            raise SegmentationInputError(
+            raise PerceptionInputError(
                 f"horizon row must be finite, got {horizon_row!r}", field="horizon_row"
             )
         top_visible = max(0, math.floor(horizon) + 1)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from floorline.errors import InputError
-from floorline.segmentation.boundary import key_obstacle_pixels
+from floorline.perception.column_scan import key_obstacle_pixels
 
 
 def column_mask(h, column_rows):
@@ -110,7 +110,7 @@ def test_bad_input():
 
 def test_import_is_torch_free():
     code = (
-        "import sys, floorline.segmentation, floorline.segmentation.boundary, "
+        "import sys, floorline.segmentation, floorline.perception.column_scan, "
         "floorline.segmentation.runtime, floorline.segmentation.errors; "
         "assert 'torch' not in sys.modules, 'torch imported'; "
         "assert 'onnxruntime' not in sys.modules, 'onnxruntime imported'"

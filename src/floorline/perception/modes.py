@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from floorline.geometry.transforms import se2_apply
 from floorline.labeling.ground_truth import ground_truth_mask
-from floorline.navigation.errors import NavigationInputError
+from floorline.perception.errors import PerceptionInputError
 from floorline.perception.obstacle_points import FrameObstacles, frame_obstacles
 from floorline.rig import RigConfig
 
@@ -41,6 +41,9 @@ class Observation:
         mask: the drivable mask (1 drivable), when the mode made one.
         ms: wall time of the perception step (render excluded, inference and ray building included).
         note: what went wrong, if anything (dropped frame, black frame, all-inf scan).
+        weights: per ray, in [0, 1], how much the occupancy map should trust it (the segmenter's
+            confidence at the ray's key pixel); None: full trust.
+        stamp: the time (s) the sensors were read, when the runner knows it (latency).
     """
 
     rays: FrameObstacles | None
@@ -48,6 +51,8 @@ class Observation:
     mask: NDArray[np.uint8] | None = None
     ms: float = 0.0
     note: str | None = None
+    weights: NDArray[np.float64] | None = None
+    stamp: float | None = None
 
 
 class SensorSource(Protocol):
@@ -194,6 +199,6 @@ def make_perception(mode: str, rig: RigConfig, model: str | None = None, threads
         return LidarPerception(rig)
     if mode == "blind":
         return BlindPerception(rig)
-    raise NavigationInputError(
+    raise PerceptionInputError(
         f"unknown perception mode {mode!r} (valid: {', '.join(MODES)})", field="--mode"
     )

@@ -1,0 +1,380 @@
+"""The layered costmap (DESIGN §8, after Nav2's costmap_2d): one object that the global planner, the
+local planner's lateral bounds and the controller's clearance all read.
+
+Layers, composed on one *master* grid (``CostmapConfig.resolution``, default 0.05 m, origin and
+extent of the prior map):
+
+1. **static**: the prior map's walls and unknown cells at the prior map's *own* resolution (≤ 0.05 m
+   for every shipped map; Nav2's warehouse map is 0.03 m). Its Euclidean distance field is computed
+   once, at construction, and sampled onto the master grid once.
+2. **obstacles**: the log-odds occupancy (:class:`~floorline.mapping.occupancy.OccupancyGrid`) in a
+   *rolling window* of ``window_m`` around the robot, as Nav2's local costmap: memory and time do not
+   grow with the map. When the robot nears the window's edge the window is moved by whole cells,
+   keeping what overlaps; what falls outside is forgotten (an obstacle is seen again when the robot
+   returns).
+3. **denoise**: credible cells with fewer than ``denoise_min_group`` cells in their 8-connected group
+   are dropped (Nav2's DenoiseLayer: single speckles from a mis-segmented pixel never block a door).
+4. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
+   Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
+   ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
+
+**Incremental.** A frame changes the credible set only where its rays went. The obstacle distance
+field is recomputed only in the bounding box of the cells whose (denoised) credible state changed,
+grown by ``max_distance_m`` (cells whose capped distance can change) and read from a region grown by
+twice that (the sources those cells can see); nothing is recomputed over the whole map per cycle.
+Distances are capped at ``max_distance_m``: beyond it every consumer treats space as open.
+
+**Clearance semantics.** ``clearance(xy)`` is the distance (m) from a world point to the nearest
+lethal cell *centre*, bilinearly interpolated between cell centres — the same quantity the planners
+used with obstacle *points* (cell centres) before, so every planner judges a gap the same way:
+the global A* treats ``clearance < r_lethal`` as lethal, the local planner's rough path treats it as
+infeasible, and its bounds keep ``radius + buffer`` where there is room, ``r_lethal`` where not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+
+from floorline.mapping import cells
+from floorline.mapping.errors import MappingInputError
+from floorline.mapping.occupancy import OccupancyConfig, OccupancyGrid
+from floorline.mapping.prior_map import PriorMap
+
+if TYPE_CHECKING:
+    from floorline.perception.obstacle_points import FrameObstacles
+
+#: Nav2's cost values (nav2_costmap_2d/cost_values.hpp).
+LETHAL = 254
+INSCRIBED = 253
+MAX_NON_OBSTACLE = 252
+FREE = 0
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    """Costmap parameters (SI units).
+
+    Attributes:
+        resolution: master grid cell (m) of the obstacle layer and the composed cost.
+        window_m: side of the rolling window of the dynamic layers (m).
+        recenter_fraction: the window moves when the robot is farther than this fraction of the
+            window's side from its centre.
+        robot_radius_m: the robot's disc (m).
+        lethal_margin_m: the lethal radius is ``robot_radius_m + lethal_margin_m``: a centre closer
+            than that to an obstacle cell centre is a collision for every planner (the half cell
+            between a cell centre and its surface is inside this margin's budget).
+        inflation_radius_m: distance (m) beyond which the inflation cost is 0.
+        cost_scaling: k of the exponential decay (1/m); Nav2's ``cost_scaling_factor``.
+        max_distance_m: distance fields are capped here (m); must cover the local planner's d0.
+        denoise_min_group: credible 8-connected groups smaller than this are dropped (1: off).
+        occupancy: the obstacle layer's log-odds parameters (its resolution is ``resolution``).
+    """
+
+    resolution: float = 0.05
+    window_m: float = 14.0
+    recenter_fraction: float = 0.2
+    robot_radius_m: float = 0.2
+    lethal_margin_m: float = 0.03
+    inflation_radius_m: float = 1.0
+    cost_scaling: float = 3.0
+    max_distance_m: float = 1.2
+    denoise_min_group: int = 2
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+
+    def __post_init__(self) -> None:
+        checks = (
+            (self.resolution > 0 and math.isfinite(self.resolution), "resolution", "must be positive"),
+            (self.window_m >= 4 * self.resolution, "window_m", "must hold a few cells"),
+            (0 < self.recenter_fraction < 0.5, "recenter_fraction", "must be in (0, 0.5)"),
+            (self.robot_radius_m > 0, "robot_radius_m", "must be positive"),
+            (self.lethal_margin_m >= 0, "lethal_margin_m", "must be >= 0"),
+            (self.inflation_radius_m >= 0, "inflation_radius_m", "must be >= 0"),
+            (self.cost_scaling > 0, "cost_scaling", "must be positive"),
+            (self.max_distance_m > self.lethal_radius_m, "max_distance_m", "must exceed the lethal radius"),
+            (self.denoise_min_group >= 1, "denoise_min_group", "must be >= 1"),
+        )
+        for ok, name, why in checks:
+            if not ok:
+                raise MappingInputError(f"{why}, got {getattr(self, name)}", field=f"costmap.{name}")
+
+    @property
+    def lethal_radius_m(self) -> float:
+        return self.robot_radius_m + self.lethal_margin_m
+
+
+def inflation_cost(d: ArrayLike, config: CostmapConfig) -> NDArray[np.uint8]:
+    """Nav2 inflation cost of distances ``d`` (m) to the nearest lethal cell centre."""
+    d = np.asarray(d, dtype=float)
+    r = config.lethal_radius_m
+    decay = MAX_NON_OBSTACLE * np.exp(-config.cost_scaling * np.maximum(d - r, 0.0))
+    cost = np.where(d > config.inflation_radius_m, FREE, np.rint(decay))
+    cost = np.where(d < r, LETHAL, cost)
+    return cost.astype(np.uint8)
+
+
+def _bilinear(field_: NDArray[np.float32], origin: NDArray[np.float64], res: float,
+              xy: NDArray[np.float64], outside: float) -> NDArray[np.float64]:  # fmt: skip
+    """Bilinear interpolation of a cell-centred field at world points; ``outside`` beyond the grid."""
+    ny, nx = field_.shape
+    u = (xy[:, 0] - origin[0]) / res - 0.5
+    v = (xy[:, 1] - origin[1]) / res - 0.5
+    ok = np.isfinite(u) & np.isfinite(v) & (u >= -0.5) & (v >= -0.5) & (u <= nx - 0.5) & (v <= ny - 0.5)
+    out = np.full(len(xy), outside, dtype=float)
+    if not ok.any():
+        return out
+    u, v = np.clip(u[ok], 0, nx - 1), np.clip(v[ok], 0, ny - 1)
+    c0 = np.minimum(np.floor(u).astype(np.int64), max(nx - 2, 0))
+    r0 = np.minimum(np.floor(v).astype(np.int64), max(ny - 2, 0))
+    c1, r1 = np.minimum(c0 + 1, nx - 1), np.minimum(r0 + 1, ny - 1)
+    fu, fv = u - c0, v - r0
+    f00, f01 = field_[r0, c0], field_[r0, c1]
+    f10, f11 = field_[r1, c0], field_[r1, c1]
+    out[ok] = (f00 * (1 - fu) + f01 * fu) * (1 - fv) + (f10 * (1 - fu) + f11 * fu) * fv
+    return out
+
+
+def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[np.float32]:
+    """Distance (m) from each cell centre to the nearest ``True`` cell centre, capped at ``cap``."""
+    if not sources.any():
+        return np.full(sources.shape, cap, dtype=np.float32)
+    d = ndimage.distance_transform_edt(~sources) * res
+    return np.minimum(d, cap).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    """What one :meth:`LayeredCostmap.update` did: cells whose credible state changed, the
+    recomputed region's cell count, and whether the window moved."""
+
+    changed_cells: int
+    recomputed_cells: int
+    recentered: bool
+
+
+class LayeredCostmap:
+    """Static + obstacle + denoise + inflation layers (see the module docstring)."""
+
+    def __init__(self, prior: PriorMap, config: CostmapConfig | None = None,
+                 start_xy: ArrayLike | None = None) -> None:  # fmt: skip
+        cfg = config if config is not None else CostmapConfig()
+        if cfg.occupancy.resolution != cfg.resolution:
+            cfg = replace(cfg, occupancy=replace(cfg.occupancy, resolution=cfg.resolution))
+        self.config = cfg
+        fine = prior.fine_grid()
+        # --- static layer, at the prior map's own resolution -------------------------------------
+        self.static_resolution = float(fine.resolution)
+        self.static_origin = np.asarray(fine.origin, dtype=float)
+        self.static_blocked = fine.blocked
+        # Beyond the map's edge nothing is known: the edge itself is treated as blocked.
+        padded = np.pad(self.static_blocked, 1, constant_values=True)
+        self._static_dist = _capped_edt(padded, self.static_resolution, cfg.max_distance_m)[1:-1, 1:-1]
+        # --- master grid over the prior map's extent --------------------------------------------
+        ny_s, nx_s = self.static_blocked.shape
+        width = nx_s * self.static_resolution
+        height = ny_s * self.static_resolution
+        self.resolution = cfg.resolution
+        self.origin = self.static_origin.copy()
+        self.shape = (max(1, math.ceil(height / cfg.resolution - 1e-9)), max(1, math.ceil(width / cfg.resolution - 1e-9)))
+        rows, cols = np.indices(self.shape)
+        centres = cells.cell_centers(rows.ravel(), cols.ravel(), self.origin, self.resolution)
+        self._static_master = self._static_clearance(centres).reshape(self.shape).astype(np.float32)
+        del rows, cols, centres
+        # --- dynamic layers in the rolling window -----------------------------------------------
+        self.window_cells = max(4, round(cfg.window_m / cfg.resolution))
+        self._win_rc = np.zeros(2, dtype=np.int64)  # master (row, col) of the window's cell (0, 0)
+        self.obstacles = OccupancyGrid(self.origin, (self.window_cells, self.window_cells), cfg.occupancy)
+        self._credible = np.zeros((self.window_cells,) * 2, dtype=bool)
+        self._dyn_dist = np.full((self.window_cells,) * 2, cfg.max_distance_m, dtype=np.float32)
+        centre = np.asarray(start_xy, dtype=float) if start_xy is not None else self.origin + 0.5 * np.array([width, height])
+        self._place_window(centre, keep=False)
+
+    # --- geometry ---------------------------------------------------------------------------------
+    @property
+    def window_origin(self) -> NDArray[np.float64]:
+        """World xy (m) of the window's lower-left corner."""
+        return self.origin + self._win_rc[::-1] * self.resolution
+
+    @property
+    def window_bounds(self) -> tuple[float, float, float, float]:
+        x0, y0 = self.window_origin
+        side = self.window_cells * self.resolution
+        return (float(x0), float(y0), float(x0 + side), float(y0 + side))
+
+    def _static_clearance(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        return _bilinear(self._static_dist, self.static_origin, self.static_resolution, xy, 0.0)
+
+    def _place_window(self, centre_xy: NDArray[np.float64], keep: bool = True) -> bool:
+        """Move the window so it is centred on ``centre_xy`` (whole master cells); keep the overlap."""
+        half = self.window_cells // 2
+        c = np.floor((np.asarray(centre_xy, dtype=float) - self.origin) / self.resolution).astype(np.int64)
+        new_rc = np.array([c[1] - half, c[0] - half], dtype=np.int64)
+        shift = new_rc - self._win_rc
+        if keep and not shift.any():
+            return False
+        n = self.window_cells
+        lo = np.zeros((n, n))
+        obs = np.zeros((n, n), dtype=bool)
+        cred = np.zeros((n, n), dtype=bool)
+        if keep:
+            dr, dc = int(shift[0]), int(shift[1])
+            src = (slice(max(dr, 0), n + min(dr, 0)), slice(max(dc, 0), n + min(dc, 0)))
+            dst = (slice(max(-dr, 0), n + min(-dr, 0)), slice(max(-dc, 0), n + min(-dc, 0)))
+            lo[dst] = self.obstacles.logodds[src]
+            obs[dst] = self.obstacles.observed[src]
+            cred[dst] = self._credible[src]
+        self._win_rc = new_rc
+        self.obstacles.logodds = lo
+        self.obstacles.observed = obs
+        self.obstacles.origin = self.window_origin.copy()
+        self._credible = cred
+        self._recompute_dist(None)
+        return True
+
+    # --- update -----------------------------------------------------------------------------------
+    def update(self, rays: FrameObstacles | None, robot_xy: ArrayLike,
+               weights: ArrayLike | None = None) -> UpdateStats:  # fmt: skip
+        """Fold one frame's rays (or none) into the obstacle layer and refresh the derived layers.
+
+        ``robot_xy`` (m, map frame) keeps the window around the robot; ``weights`` (per ray, 0..1)
+        scale the log-odds increments (the segmenter's confidence).
+        """
+        cfg = self.config
+        robot_xy = np.asarray(robot_xy, dtype=float).reshape(2)
+        recentered = False
+        centre = self.window_origin + 0.5 * self.window_cells * self.resolution
+        if np.all(np.isfinite(robot_xy)) and np.max(np.abs(robot_xy - centre)) > cfg.recenter_fraction * cfg.window_m:
+            recentered = self._place_window(robot_xy)
+        if rays is not None:
+            self.obstacles.update(rays, weights=weights)
+        return self._refresh(recentered)
+
+    def _refresh(self, recentered: bool = False) -> UpdateStats:
+        raw = self.obstacles.credible_mask()
+        cred = self._denoise(raw)
+        changed = cred != self._credible
+        n_changed = int(changed.sum())
+        if n_changed == 0:
+            return UpdateStats(0, 0, recentered)
+        self._credible = cred
+        rows, cols = np.nonzero(changed)
+        recomputed = self._recompute_dist((int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max())))
+        return UpdateStats(n_changed, recomputed, recentered)
+
+    def _denoise(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        k = self.config.denoise_min_group
+        if k <= 1 or not cred.any():
+            return cred
+        if k == 2:
+            # An isolated cell has no credible 8-neighbour: a 3×3 box count of 1 is the cell itself.
+            count = ndimage.uniform_filter(cred.astype(np.float32), size=3, mode="constant") * 9.0
+            return cred & (count > 1.5)
+        labels, n = ndimage.label(cred, structure=np.ones((3, 3), dtype=bool))
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        keep = sizes >= k
+        keep[0] = False
+        return keep[labels]
+
+    def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
+        """Recompute the obstacle distance field in ``box`` (window rows/cols, inclusive) grown by the
+        cap; ``None``: the whole window (after the window moved)."""
+        n = self.window_cells
+        cap = self.config.max_distance_m
+        if box is None:
+            self._dyn_dist = _capped_edt(self._credible, self.resolution, cap)
+            return n * n
+        g = math.ceil(cap / self.resolution) + 1
+        r0, r1, c0, c1 = box
+        inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))
+        outer = (slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1), slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1))
+        d = _capped_edt(self._credible[outer], self.resolution, cap)
+        ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
+        ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
+        self._dyn_dist[inner] = d[ir, ic]
+        return int(d.size)
+
+    # --- recovery ---------------------------------------------------------------------------------
+    def clear_beyond(self, robot_xy: ArrayLike, keep_radius_m: float) -> int:
+        """Reset the obstacle layer farther than ``keep_radius_m`` from the robot (Nav2's
+        ClearCostmapExceptRegion); returns the number of credible cells forgotten."""
+        robot_xy = np.asarray(robot_xy, dtype=float).reshape(2)
+        n = self.window_cells
+        rows, cols = np.indices((n, n))
+        centres = self.obstacles.cell_centers(rows.ravel(), cols.ravel()).reshape(n, n, 2)
+        far = np.hypot(centres[..., 0] - robot_xy[0], centres[..., 1] - robot_xy[1]) > keep_radius_m
+        forgotten = int((self._credible & far).sum())
+        self.obstacles.logodds[far] = 0.0
+        self.obstacles.observed[far] = False
+        self._refresh()
+        return forgotten
+
+    # --- queries ----------------------------------------------------------------------------------
+    def obstacle_clearance(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Distance (m, capped) from (N, 2) world points to the nearest credible obstacle cell centre."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return _bilinear(self._dyn_dist, self.window_origin, self.resolution, xy, self.config.max_distance_m)
+
+    def static_clearance(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Distance (m, capped) from (N, 2) world points to the nearest wall/unknown cell centre (0 off the map)."""
+        return self._static_clearance(np.asarray(xy, dtype=float).reshape(-1, 2))
+
+    def clearance(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Distance (m, capped at ``max_distance_m``) from (N, 2) world points to the nearest lethal
+        cell centre of any layer; 0 off the map."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return np.minimum(self._static_clearance(xy), self.obstacle_clearance(xy))
+
+    def cost(self, xy: ArrayLike) -> NDArray[np.uint8]:
+        """Nav2 cost (0..254) at (N, 2) world points."""
+        return inflation_cost(self.clearance(xy), self.config)
+
+    def credible_points(self) -> NDArray[np.float64]:
+        """(N, 2) world xy (m) of the denoised credible obstacle cells in the window."""
+        rows, cols = np.nonzero(self._credible)
+        return self.obstacles.cell_centers(rows, cols)
+
+    def static_points(self, stride: int = 2) -> NDArray[np.float64]:
+        """(N, 2) world xy of the static layer's blocked cells that touch free space (every
+        ``stride``-th; for figures)."""
+        b = self.static_blocked
+        edge = b & ~ndimage.binary_erosion(b, border_value=1)
+        rows, cols = np.nonzero(edge)
+        keep = ((rows + cols) % stride) == 0
+        return cells.cell_centers(rows[keep], cols[keep], self.static_origin, self.static_resolution)
+
+    def clearance_grid(self) -> NDArray[np.float32]:
+        """The composed distance field on the master grid (m, capped): static everywhere, the
+        obstacle layer inside the window. A copy of the master grid: for global planning only."""
+        d = self._static_master.copy()
+        n = self.window_cells
+        r0, c0 = (int(v) for v in self._win_rc)
+        ny, nx = self.shape
+        rs, cs = slice(max(r0, 0), min(r0 + n, ny)), slice(max(c0, 0), min(c0 + n, nx))
+        if rs.stop > rs.start and cs.stop > cs.start:
+            wr = slice(rs.start - r0, rs.stop - r0)
+            wc = slice(cs.start - c0, cs.stop - c0)
+            np.minimum(d[rs, cs], self._dyn_dist[wr, wc], out=d[rs, cs])
+        return d
+
+    def cost_grid(self) -> NDArray[np.uint8]:
+        """Nav2 cost (0..254) on the master grid (see :meth:`clearance_grid`)."""
+        return inflation_cost(self.clearance_grid(), self.config)
+
+    def cell_of(self, xy: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Master (rows, cols) of (N, 2) world points."""
+        return cells.cell_of(xy, self.origin, self.resolution)
+
+    def cell_centers(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.float64]:
+        """(N, 2) world xy of master cell centres."""
+        return cells.cell_centers(rows, cols, self.origin, self.resolution)
+
+    def nbytes(self) -> int:
+        """Bytes held by the layers' arrays (for the memory bound)."""
+        arrays = (self.static_blocked, self._static_dist, self._static_master, self.obstacles.logodds,
+                  self.obstacles.observed, self._credible, self._dyn_dist)  # fmt: skip
+        return int(sum(a.nbytes for a in arrays))

@@ -1,0 +1,385 @@
+"""The robot's autonomy: ``NavigationStack.step(observation, pose, t) -> Command`` (DESIGN §8).
+
+Per camera frame the stack runs, in order (Nav2's split of responsibilities):
+
+1. **costmap**: fold the frame's rays into the layered costmap (static, obstacles, denoise, inflation);
+2. **progress**: the progress checker (0.5 m in 10 s); a stall starts the recovery sequence;
+3. **global**: the paper's A* on the 1 m prior grid gave the first reference; a *replan* on the
+   costmap (cost-aware A*) runs at most every ``replan_period_s`` while the reference ahead crosses
+   a lethal cell, and whenever the local planner has reported the way blocked for
+   ``blocked_cycles_to_replan`` cycles; no route at all starts the recovery sequence;
+4. **local**: the Frenet DP + piecewise-jerk QP planner on the same costmap;
+5. **control**: LQR on the local plan at the control rate (:meth:`control`), or the running recovery
+   behaviour's command.
+
+The stack never touches the simulator: it sees an :class:`~floorline.perception.modes.Observation`
+(rays already in the map frame), its believed pose and the time. Every behaviour change is an
+:class:`Event` with its time and cause. After ``max_retries`` recoveries without progress the stack
+*aborts* with the reason and commands zero from then on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from floorline.control.lqr import LQRController
+from floorline.control.path import TrackPath
+from floorline.geometry.transforms import wrap_angle
+from floorline.mapping.costmap import CostmapConfig, LayeredCostmap
+from floorline.mapping.prior_map import PriorMap
+from floorline.navigation.behaviors import (
+    Behavior,
+    ProgressChecker,
+    ProgressConfig,
+    RecoveryConfig,
+    RecoverySequence,
+)
+from floorline.navigation.errors import NavigationInputError
+from floorline.perception.modes import Observation
+from floorline.planning.costmap_planner import CostmapPlannerConfig, NoRouteError, plan_on_costmap
+from floorline.planning.errors import PlanningError
+from floorline.planning.frenet import cartesian_to_frenet
+from floorline.planning.global_path import plan_global
+from floorline.planning.local_planner import LocalPlan, LocalPlanner, LocalPlannerConfig
+from floorline.planning.reference_line import ReferenceLine
+from floorline.rig import RigConfig
+
+
+@dataclass(frozen=True)
+class StackConfig:
+    """Settings of the navigation stack (SI units).
+
+    Attributes:
+        goal_tolerance_m: the stack stops when it believes itself this close to the goal (m).
+        turn_in_place_rad: without a drivable plan the robot turns on the spot towards the reference;
+            only cycles with a smaller heading error than this count as blocked (rad).
+        blocked_cycles_to_replan: consecutive blocked local plans that trigger a costmap replan.
+        replan_period_s: at most one costmap replan per this period (s): Nav2's 1 Hz.
+        lookahead_m: the reference is "blocked" when a lethal cell lies on it within this (m).
+        preferred_buffer_m: clearance the local plan keeps beyond the robot radius where there is
+            room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
+        costmap, replanner, progress, recovery: the layers' settings.
+        planner: the local planner's settings (None: derived from the rig and the buffer).
+    """
+
+    goal_tolerance_m: float = 0.3
+    turn_in_place_rad: float = 0.6
+    blocked_cycles_to_replan: int = 3
+    replan_period_s: float = 1.0
+    lookahead_m: float = 4.0
+    preferred_buffer_m: float = 0.2
+    costmap: CostmapConfig | None = None
+    replanner: CostmapPlannerConfig = field(default_factory=CostmapPlannerConfig)
+    progress: ProgressConfig = field(default_factory=ProgressConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    planner: LocalPlannerConfig | None = None
+
+
+@dataclass(frozen=True)
+class Command:
+    """A velocity command in ``base_link``: forward ``v`` (m/s), yaw rate ``w`` (rad/s)."""
+
+    v: float
+    w: float
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something the stack decided: ``kind`` (replan, recovery, abort, arrived, ...), when (s) and why."""
+
+    t: float
+    kind: str
+    cause: str
+    detail: str = ""
+
+    def __str__(self) -> str:
+        tail = f" ({self.detail})" if self.detail else ""
+        return f"t={self.t:.1f}s: {self.kind}: {self.cause}{tail}"
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one :meth:`NavigationStack.step` did (for the episode's per-cycle log); times in ms."""
+
+    state: str
+    behavior: str | None
+    plan_status: str
+    costmap_ms: float
+    replan_ms: float
+    plan_ms: float
+    total_ms: float
+    rough_path_ms: float
+    bounds_ms: float
+    qp_ms: float
+    qp_iterations: int
+    replanned: bool
+
+
+class NavigationStack:
+    """Costmap → planners → controller → behaviours; see the module docstring."""
+
+    def __init__(
+        self,
+        prior: PriorMap,
+        start_pose: ArrayLike,
+        goal_xy: ArrayLike,
+        rig: RigConfig,
+        config: StackConfig | None = None,
+    ) -> None:
+        self.config = cfg = config if config is not None else StackConfig()
+        self.rig = rig
+        self.goal = np.asarray(goal_xy, dtype=float).reshape(2)
+        start = np.asarray(start_pose, dtype=float).reshape(-1)
+        radius = rig.robot.radius_m
+        cm_cfg = cfg.costmap if cfg.costmap is not None else CostmapConfig(robot_radius_m=radius)
+        self.costmap = LayeredCostmap(prior, cm_cfg, start_xy=start[:2])
+        self.planner_config = cfg.planner or LocalPlannerConfig(
+            radius=radius, buffer=cfg.preferred_buffer_m, margin=cm_cfg.lethal_margin_m
+        )
+        # The paper's first reference: A* on the 1 m prior grid, mean filter, spline.
+        self.grid = prior.planning_grid(resolution=1.0, inflate_m=radius)
+        try:
+            gp = plan_global(self.grid, start[:2], self.goal)
+        except PlanningError as exc:
+            raise NavigationInputError(
+                f"no route from start {tuple(np.round(start[:2], 3).tolist())} to goal "
+                f"{tuple(np.round(self.goal, 3).tolist())}: {exc}",
+                field="goal",
+            ) from exc
+        self.astar_xy = gp.astar_xy
+        self._set_reference(ReferenceLine.from_waypoints(gp.smoothed_xy))
+        self.controller = LQRController()
+        self.progress = ProgressChecker(cfg.progress)
+        self.recovery = RecoverySequence(cfg.recovery)
+        self.events: list[Event] = []
+        self.state = "navigating"  # navigating | recovering | arrived | aborted
+        self.abort_reason: str | None = None
+        self.replans = 0
+        self.plan: LocalPlan | None = None
+        self._track: TrackPath | None = None
+        self._behavior: Behavior | None = None
+        self._behavior_cause = ""
+        self._last_replan_t = -math.inf
+        self._speed = 0.0
+        self._heading_err = 0.0
+        self._stuck = 0
+        self.references: list[tuple[float, NDArray[np.float64]]] = [(0.0, self.reference.xy.copy())]
+
+    # --- references ---------------------------------------------------------------------------
+    def _set_reference(self, ref: ReferenceLine) -> None:
+        self.reference = ref
+        self.planner = LocalPlanner(ref, self.planner_config)
+
+    def _event(self, t: float, kind: str, cause: str, detail: str = "") -> None:
+        self.events.append(Event(float(t), kind, cause, detail))
+
+    def reference_blocked(self, pose: NDArray[np.float64]) -> bool:
+        """Does the reference cross a lethal costmap cell within ``lookahead_m`` ahead of the robot?"""
+        s, _ = cartesian_to_frenet(self.reference, np.asarray(pose[:2], dtype=float).reshape(1, 2))
+        s0 = float(np.clip(s[0], 0.0, self.reference.length))
+        s1 = min(self.reference.length, s0 + self.config.lookahead_m)
+        if s1 - s0 < 0.1:
+            return False
+        ss = np.arange(s0 + 0.3, s1, 0.5 * self.costmap.resolution)
+        if len(ss) == 0:
+            return False
+        x, y, _, _ = self.reference.interpolate(ss)
+        return bool(np.any(self.costmap.clearance(np.column_stack([x, y])) < self.costmap.config.lethal_radius_m))
+
+    def replan(self, pose: NDArray[np.float64], t: float, cause: str) -> bool:
+        """Cost-aware A* on the costmap from the robot to the goal; False (and an event) if none."""
+        self._last_replan_t = t
+        try:
+            path = plan_on_costmap(self.costmap, pose[:2], self.goal, self.config.replanner)
+        except (NoRouteError, PlanningError) as exc:
+            self._event(t, "no_route", cause, str(exc))
+            return False
+        self._set_reference(path.reference)
+        self.replans += 1
+        self.references.append((float(t), path.reference.xy.copy()))
+        self._event(t, "replan", cause, f"#{self.replans}, {path.reference.length:.1f} m")
+        return True
+
+    # --- the cycle ----------------------------------------------------------------------------
+    def step(self, observation: Observation | None, pose: ArrayLike, t: float) -> tuple[Command, StepInfo]:
+        """One camera-rate cycle with the robot believed at ``pose`` (x, y, yaw; m, rad, map frame)."""
+        t_start = time.perf_counter()
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        rays = observation.rays if observation is not None else None
+        weights = observation.weights if observation is not None else None
+        if np.all(np.isfinite(pose)):
+            self.costmap.update(rays, pose[:2], weights=weights)
+        t_cost = time.perf_counter()
+        replan_ms = 0.0
+        replanned = False
+        plan_ms = 0.0
+        if self.state in ("aborted", "arrived"):
+            return self._finish(Command(0.0, 0.0), t_start, t_cost, 0.0, 0.0, False)
+        if not np.all(np.isfinite(pose)):
+            self._track = None
+            return self._finish(Command(0.0, 0.0), t_start, t_cost, 0.0, 0.0, False)
+        if float(np.hypot(*(pose[:2] - self.goal))) <= self.config.goal_tolerance_m:
+            self.state = "arrived"
+            self._event(t, "arrived", "within the goal tolerance")
+            return self._finish(Command(0.0, 0.0), t_start, t_cost, 0.0, 0.0, False)
+        self.recovery.note_pose(pose)
+
+        if self.state == "recovering":
+            cmd = self.control(pose, t)
+            return self._finish(cmd, t_start, t_cost, 0.0, 0.0, False)
+
+        if not self.progress.check(pose, t):
+            self._start_recovery(pose, t, f"no progress: less than {self.config.progress.required_movement_m} m "
+                                 f"in {self.config.progress.time_allowance_s:g} s")  # fmt: skip
+            cmd = self.control(pose, t)
+            return self._finish(cmd, t_start, t_cost, 0.0, 0.0, False)
+
+        # Global: replan on the costmap when the way is blocked (rate-limited).
+        due = t - self._last_replan_t >= self.config.replan_period_s
+        t_r = time.perf_counter()
+        if due:
+            cause = None
+            if self._stuck >= self.config.blocked_cycles_to_replan:
+                cause = f"local planner blocked for {self._stuck} cycles"
+            elif self.reference_blocked(pose):
+                cause = "reference blocked in the costmap"
+            if cause is not None:
+                if self.replan(pose, t, cause):
+                    replanned = True
+                    self._stuck = 0
+                else:
+                    replan_ms = 1e3 * (time.perf_counter() - t_r)
+                    self._start_recovery(pose, t, "no route to the goal on the costmap")
+                    cmd = self.control(pose, t)
+                    return self._finish(cmd, t_start, t_cost, replan_ms, 0.0, False)
+        replan_ms = 1e3 * (time.perf_counter() - t_r)
+
+        # Local plan on the same costmap.
+        t_p = time.perf_counter()
+        plan = self.planner.plan(pose, self.costmap, v=self._speed)
+        plan_ms = 1e3 * (time.perf_counter() - t_p)
+        self.plan = plan
+        self._heading_err = self._reference_heading_error(pose)
+        if plan.status in ("blocked", "stop") and abs(self._heading_err) < self.config.turn_in_place_rad:
+            self._stuck += 1
+        else:
+            self._stuck = 0
+        self._track = _track_path(plan)
+        cmd = self.control(pose, t)
+        return self._finish(cmd, t_start, t_cost, replan_ms, plan_ms, replanned)
+
+    def _finish(self, cmd: Command, t_start: float, t_cost: float, replan_ms: float, plan_ms: float,
+                replanned: bool) -> tuple[Command, StepInfo]:  # fmt: skip
+        p = self.plan
+        timings = p.timings if p is not None and plan_ms > 0 else {}
+        info = StepInfo(
+            state=self.state,
+            behavior=self._behavior.name if self._behavior is not None else None,
+            plan_status=p.status if p is not None and plan_ms > 0 else "none",
+            costmap_ms=1e3 * (t_cost - t_start),
+            replan_ms=replan_ms,
+            plan_ms=plan_ms,
+            total_ms=1e3 * (time.perf_counter() - t_start),
+            rough_path_ms=float(timings.get("rough_path", 0.0)),
+            bounds_ms=float(timings.get("bounds", 0.0)),
+            qp_ms=float(timings.get("qp", 0.0)),
+            qp_iterations=int(p.qp_iterations) if p is not None and plan_ms > 0 else 0,
+            replanned=replanned,
+        )
+        return cmd, info
+
+    # --- behaviours ---------------------------------------------------------------------------
+    def _start_recovery(self, pose: NDArray[np.float64], t: float, cause: str) -> None:
+        if self.recovery.exhausted:
+            self.state = "aborted"
+            self.abort_reason = f"recovery exhausted after {self.recovery.total} recoveries: {cause}"
+            self._behavior = None
+            self._track = None
+            self._event(t, "abort", cause, self.abort_reason)
+            return
+        name = self.recovery.next_step()
+        self._behavior_cause = cause
+        if name == "backup" and not self._space_behind(pose):
+            self._event(t, "recovery", cause, "backup skipped: the costmap behind is not free")
+            name = self.recovery.next_step()  # wait instead
+        if name == "clear":
+            forgotten = self.costmap.clear_beyond(pose[:2], self.config.recovery.clear_keep_radius_m)
+            self._event(t, "recovery", cause, f"clear: {forgotten} credible cells forgotten")
+            self._end_recovery(pose, t)
+            return
+        self._behavior = self.recovery.make(name)
+        assert self._behavior is not None
+        self._behavior.start(pose, t)
+        self.state = "recovering"
+        self._track = None
+        self._event(t, "recovery", cause, name)
+
+    def _end_recovery(self, pose: NDArray[np.float64], t: float) -> None:
+        self._behavior = None
+        self.state = "navigating"
+        self._stuck = 0
+        self.progress.reset(pose, t)
+        self.planner.reset()
+        if not self.replan(pose, t, f"after recovery ({self._behavior_cause})"):
+            # No route after this recovery either: the next recovery starts at once.
+            self._start_recovery(pose, t, "no route to the goal on the costmap")
+
+    def _space_behind(self, pose: NDArray[np.float64]) -> bool:
+        d = self.config.recovery.backup_m
+        u = np.linspace(0.05, d + 0.05, 8)[:, None]
+        back = pose[:2] - u * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        return bool(np.all(self.costmap.clearance(back) >= self.costmap.config.lethal_radius_m))
+
+    # --- control ------------------------------------------------------------------------------
+    def control(self, pose: ArrayLike, t: float) -> Command:
+        """The command at the control rate between camera frames (``pose`` believed, ``t`` in s)."""
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        if self.state in ("aborted", "arrived") or not np.all(np.isfinite(pose)):
+            self._speed = 0.0
+            return Command(0.0, 0.0)
+        if self.state == "recovering" and self._behavior is not None:
+            vw = self._behavior.command(pose, t)
+            if vw is not None:
+                self._speed = vw[0]
+                return Command(float(vw[0]), float(vw[1]))
+            self._event(t, "recovery_done", self._behavior_cause, self._behavior.name)
+            self._end_recovery(pose, t)
+            if self.state == "recovering" and self._behavior is not None:
+                vw = self._behavior.command(pose, t) or (0.0, 0.0)
+                return Command(float(vw[0]), float(vw[1]))
+            return Command(0.0, 0.0)
+        wmax = self.rig.robot.max_yaw_rate_rps
+        if self._track is None:
+            # No plan to follow: stand, and turn towards the reference (a disc turns on the spot).
+            self._heading_err = self._reference_heading_error(pose)
+            w = float(np.clip(-1.5 * self._heading_err, -wmax, wmax))
+            self._speed = 0.0
+            return Command(0.0, 0.0 if abs(self._heading_err) < 0.05 else w)
+        dist_goal = float(np.hypot(*(pose[:2] - self.goal)))
+        clear = float(self.costmap.clearance(pose[:2])[0])
+        v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
+        self._speed = v
+        return Command(float(v), float(w))
+
+    def _reference_heading_error(self, pose: NDArray[np.float64]) -> float:
+        """Robot yaw minus the reference line's heading at the robot's station (rad, wrapped)."""
+        s, _ = cartesian_to_frenet(self.reference, np.asarray(pose[:2], dtype=float).reshape(1, 2))
+        _, _, theta, _ = self.reference.interpolate(float(np.clip(s[0], 0.0, self.reference.length)))
+        return float(wrap_angle(pose[2] - float(theta)))
+
+
+def _track_path(plan: LocalPlan | None) -> TrackPath | None:
+    if plan is None or plan.status == "stop" or len(plan.xy) < 2:
+        return None
+    xy = np.asarray(plan.xy, dtype=float)
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    keep = np.concatenate([[True], step > 1e-6])
+    if keep.sum() < 2:
+        return None
+    s = np.concatenate([[0.0], np.cumsum(step[keep[1:]])])
+    return TrackPath(xy[keep, 0], xy[keep, 1], np.unwrap(plan.theta[keep]), plan.kappa[keep], s)

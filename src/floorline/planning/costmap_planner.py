@@ -1,0 +1,190 @@
+"""Global replanning on the layered costmap (DESIGN §8): cost-aware A* on the fine grid.
+
+The paper's A* on the 1 m prior grid gives the first reference. Once the robot has seen what the floor
+plan lacks, a replan searches the costmap's master grid (0.05 m): the cell cost is
+
+    w(c) = 1 + cost_weight · cost(c) / 252          (cost: Nav2's inflation cost, 0..252)
+    w(c) = ∞                                          (lethal: clearance < robot radius + margin)
+
+so a route prefers wide passages but takes a narrow one when that is the only way, and never one the
+local planner will refuse (both treat ``clearance < lethal radius`` as a collision). The search is
+pyastar2d's compiled A* (8-connected, octile heuristic, admissible since every w ≥ 1), not a new
+hand-written one. The cell route is then turned into a reference line in three named steps:
+
+1. **thin**: keep every ``waypoint_spacing_m`` of the cell route (plus its ends);
+2. **smooth**: a mean filter, except where a smoothed segment would come closer than the lethal radius
+   (there the segment keeps its unsmoothed points, as the 1 m planner does);
+3. **spline**: the reference line's cubic spline; if the spline itself cuts a corner into the lethal
+   zone, the waypoints are densified and fitted again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from floorline.mapping.costmap import LETHAL, MAX_NON_OBSTACLE, LayeredCostmap, inflation_cost
+from floorline.planning.errors import PlanningError
+from floorline.planning.global_path import mean_filter
+from floorline.planning.reference_line import ReferenceLine
+
+
+@dataclass(frozen=True)
+class CostmapPlannerConfig:
+    """Parameters of the costmap replanner.
+
+    Attributes:
+        cost_weight: weight of the inflation cost against path length (dimensionless; 0 = shortest).
+        waypoint_spacing_m: spacing of the thinned waypoints (m).
+        smooth_window: mean-filter window (odd, waypoints).
+        goal_snap_m: a goal inside the lethal zone moves to the nearest free cell within this (m).
+    """
+
+    cost_weight: float = 3.0
+    waypoint_spacing_m: float = 0.3
+    smooth_window: int = 5
+    goal_snap_m: float = 0.3
+
+
+@dataclass(frozen=True, eq=False)
+class CostmapPath:
+    """A replanned route: ``cells_xy`` (K, 2) cell centres of the A* route, ``waypoints`` (M, 2) the
+    smoothed waypoints, ``reference`` the splined line (all m, map frame), ``cost`` the A* cost."""
+
+    cells_xy: NDArray[np.float64]
+    waypoints: NDArray[np.float64]
+    reference: ReferenceLine
+    cost: float
+
+
+class NoRouteError(PlanningError):
+    """No route through non-lethal costmap cells joins the robot and the goal."""
+
+
+def _weights(costmap: LayeredCostmap, weight: float) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    clear = costmap.clearance_grid()
+    cost = inflation_cost(clear, costmap.config)
+    w = (1.0 + weight * np.minimum(cost, MAX_NON_OBSTACLE).astype(np.float32) / MAX_NON_OBSTACLE).astype(
+        np.float32
+    )
+    w[cost == LETHAL] = np.inf
+    return w, clear
+
+
+def _segments_clear(costmap: LayeredCostmap, pts: NDArray[np.float64], lethal: float) -> NDArray[np.bool_]:
+    """Per segment of the polyline ``pts``: does it keep ``lethal`` clearance (sampled every half cell)?"""
+    step = 0.5 * costmap.resolution
+    ok = np.ones(max(len(pts) - 1, 0), dtype=bool)
+    for k in range(len(pts) - 1):
+        a, b = pts[k], pts[k + 1]
+        n = max(2, int(np.ceil(np.hypot(*(b - a)) / step)) + 1)
+        u = np.linspace(0.0, 1.0, n)[:, None]
+        ok[k] = bool(np.all(costmap.clearance(a + u * (b - a)) >= lethal))
+    return ok
+
+
+def plan_on_costmap(
+    costmap: LayeredCostmap,
+    start_xy: ArrayLike,
+    goal_xy: ArrayLike,
+    config: CostmapPlannerConfig | None = None,
+) -> CostmapPath:
+    """Cost-aware A* from ``start_xy`` to ``goal_xy`` (m, map frame) on the costmap (module docstring).
+
+    Raises :class:`NoRouteError` when no route exists (the navigator then runs its recovery).
+    """
+    import pyastar2d
+
+    cfg = config if config is not None else CostmapPlannerConfig()
+    start = np.asarray(start_xy, dtype=float).reshape(2)
+    goal = np.asarray(goal_xy, dtype=float).reshape(2)
+    w, clear = _weights(costmap, cfg.cost_weight)
+    ny, nx = w.shape
+    lethal = costmap.config.lethal_radius_m
+    res = costmap.resolution
+
+    def cell(p: NDArray[np.float64], what: str) -> tuple[int, int]:
+        r, c = (int(v[0]) for v in costmap.cell_of(p))
+        if not (0 <= r < ny and 0 <= c < nx):
+            raise NoRouteError(f"the {what} {tuple(np.round(p, 3))} is off the costmap")
+        return r, c
+
+    sr, sc = cell(start, "robot")
+    gr, gc = cell(goal, "goal")
+    # The robot may stand inside the lethal zone of something it has just seen: let it leave the disc
+    # around itself at a high (finite) cost rather than finding no route at all.
+    rr, cc = np.ogrid[:ny, :nx]
+    k = int(np.ceil(lethal / res)) + 1
+    win = (slice(max(sr - k, 0), min(sr + k + 1, ny)), slice(max(sc - k, 0), min(sc + k + 1, nx)))
+    disc = (rr[win[0]] - sr) ** 2 + (cc[:, win[1]] - sc) ** 2 <= k * k
+    sub = w[win]
+    sub[disc & ~np.isfinite(sub)] = 1.0 + cfg.cost_weight * 2.0
+    if not np.isfinite(w[gr, gc]):
+        kg = int(np.ceil(cfg.goal_snap_m / res))
+        gw = (slice(max(gr - kg, 0), min(gr + kg + 1, ny)), slice(max(gc - kg, 0), min(gc + kg + 1, nx)))
+        fr, fc = np.nonzero(np.isfinite(w[gw]))
+        if len(fr) == 0:
+            raise NoRouteError(f"the goal {tuple(np.round(goal, 3))} lies inside an obstacle's lethal zone")
+        j = int(np.argmin((fr + gw[0].start - gr) ** 2 + (fc + gw[1].start - gc) ** 2))
+        gr, gc = int(fr[j] + gw[0].start), int(fc[j] + gw[1].start)
+    route = pyastar2d.astar_path(w, (sr, sc), (gr, gc), allow_diagonal=True)
+    if route is None or len(route) == 0:
+        raise NoRouteError(
+            f"no route from {tuple(np.round(start, 2))} to {tuple(np.round(goal, 2))} through cells "
+            f"with at least {lethal:.2f} m clearance"
+        )
+    route = np.asarray(route, dtype=np.int64)
+    cost = float(np.sum(w[route[:, 0], route[:, 1]]))
+    cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
+    cells_xy[0], cells_xy[-1] = start, goal
+    del clear
+    waypoints = _thin(cells_xy, cfg.waypoint_spacing_m)
+    smooth = _smooth_keeping_clear(costmap, waypoints, cfg.smooth_window, lethal)
+    reference = _spline_keeping_clear(costmap, smooth, waypoints, lethal)
+    return CostmapPath(cells_xy=cells_xy, waypoints=smooth, reference=reference, cost=cost)
+
+
+def _thin(pts: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
+    """Every ``spacing`` m of arc length along ``pts`` (its end points kept)."""
+    if len(pts) <= 2:
+        return pts.copy()
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    if s[-1] <= spacing:
+        return pts[[0, -1]].copy()
+    idx = np.unique(np.searchsorted(s, np.arange(0.0, s[-1], spacing)))
+    idx = np.unique(np.concatenate([idx, [len(pts) - 1]]))
+    return pts[idx].copy()
+
+
+def _smooth_keeping_clear(costmap: LayeredCostmap, pts: NDArray[np.float64], window: int,
+                          lethal: float) -> NDArray[np.float64]:  # fmt: skip
+    smooth = mean_filter(pts, window) if len(pts) > 2 else pts.copy()
+    for _ in range(len(smooth)):
+        bad = np.nonzero(~_segments_clear(costmap, smooth, lethal))[0]
+        if len(bad) == 0:
+            break
+        for k in bad:
+            smooth[k], smooth[k + 1] = pts[k], pts[k + 1]
+    return smooth
+
+
+def _spline_keeping_clear(costmap: LayeredCostmap, smooth: NDArray[np.float64], raw: NDArray[np.float64],
+                          lethal: float) -> ReferenceLine:  # fmt: skip
+    ref = ReferenceLine.from_waypoints(smooth)
+    # The spline may swing past its waypoints: where it cuts into the lethal zone, fall back to
+    # the unsmoothed waypoints, then to a densified polyline (a spline through close points hugs it).
+    for pts in (raw, _densify(raw, 0.1)):
+        if np.all(costmap.clearance(ref.xy[1:-1]) >= lethal) or len(ref.xy) < 3:
+            return ref
+        ref = ReferenceLine.from_waypoints(pts)
+    return ref
+
+
+def _densify(pts: NDArray[np.float64], step: float) -> NDArray[np.float64]:
+    out = [pts[0]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
+        out.extend(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.asarray(out)
