@@ -351,8 +351,8 @@ class LatencyFaults(_Section):
 class CommandFaults(_Section):
     """Actuation: Gaussian noise on the commanded (v, ω), and wheel slip.
 
-    ``v_exec = f · (v + σ_v·n₁)`` with ``σ_v = √(v_noise_std_mps² + (v_noise_frac·|v|)²)``, the same for
-    ω. ``f = 1`` normally; slips start as a Poisson process of rate ``slip_rate_hz``, last
+    ``v_exec = f · (v + σ_v·n₁)`` with ``σ_v = √(v_noise_std_mps² + (v_noise_frac·|v|)²)``, the same
+    for ω. ``f = 1`` normally; slips start as a Poisson process of rate ``slip_rate_hz``, last
     ``slip_duration_s`` and during one ``f ~ U(slip_fraction_min, slip_fraction_max)`` (one draw per
     slip, applied to v and ω alike: the wheels spin, the robot moves less than commanded).
     """
@@ -471,7 +471,8 @@ class FaultSpec:
                 raise InputError(msg, path=source, field=f"{sname}.{key}")
             si = {}
             for n, v in raw.items():
-                scale = next(f for f in fields(scls) if f.name == n).metadata["scale"]  # type: ignore[arg-type]
+                f_n = next(f for f in fields(scls) if f.name == n)  # type: ignore[arg-type]
+                scale = f_n.metadata["scale"]
                 si[n] = v * scale if scale != 1.0 else v
             kwargs[sname] = scls(**si)
         spec_name = data.get("name", name if name is not None else str(source))
@@ -720,7 +721,7 @@ class FaultInjector:
         return t
 
     def event_counts(self) -> dict[str, int]:
-        """Number of injected faults per kind (beams for the lidar kinds, bursts included); every kind listed."""
+        """Injected faults per kind, every kind listed (beams for the lidar kinds, bursts included)."""
         c: Counter[str] = Counter()
         for e in self.events:
             c[e.kind] += e.count
@@ -766,7 +767,7 @@ class FaultInjector:
         return out
 
     def blur_length(self, v: float, w: float) -> tuple[float, float]:
-        """Motion blur (length px, angle rad from the image x axis) for commanded ``v`` (m/s), ``w`` (rad/s)."""
+        """Motion blur ``(length px, angle rad from the image x axis)`` for commanded v (m/s), w (rad/s)."""
         c = self.spec.camera
         if not (math.isfinite(v) and math.isfinite(w)):
             raise ValueError(f"commanded speeds must be finite, got v={v}, w={w}")
