@@ -87,7 +87,11 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         rs = [r for r in rows if r["mode"] == mode]
         ok = [r for r in rs if r["success"]]
         ratio = [r["path_length_m"] / r["shortest_path_m"] for r in ok if (r["shortest_path_m"] or 0) > 0]
-        clear = [r["min_clearance_m"] for r in rs if r["min_clearance_m"] is not None and math.isfinite(r["min_clearance_m"])]
+        clear = [
+            r["min_clearance_m"]
+            for r in rs
+            if r["min_clearance_m"] is not None and math.isfinite(r["min_clearance_m"])
+        ]
         causes = {c: sum(r.get("failure_cause") == c for r in rs) for c in FAILURE_CAUSES}
         per = [r["perception_ms"]["median"] for r in rs if r["perception_ms"]["median"] is not None]
         pla = [r["planning_ms"]["median"] for r in rs if r["planning_ms"]["median"] is not None]

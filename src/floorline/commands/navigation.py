@@ -62,6 +62,12 @@ from floorline.perception.modes import MODES
     default=None,
     help="Also log the run to a rerun .rrd file (needs floorline[rerun]).",
 )
+@click.option(
+    "--faults",
+    "faults",
+    default=None,
+    help="Fault injection: a preset (none, camera, lidar, odometry, latency, actuation, all) or a YAML file.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def navigate(
     world_path,
@@ -75,6 +81,7 @@ def navigate(
     threads,
     out_dir,
     rerun_path,
+    faults,
     as_json,
 ) -> None:
     """Drive the robot from the world's start to its goal with the chosen perception."""
@@ -93,13 +100,14 @@ def navigate(
         out_dir=out_dir,
         rerun_path=rerun_path,
         progress=not as_json,
+        faults=faults,
     )
     if as_json:
         click.echo(json.dumps(summary))
         return
     click.echo(outcome_line(summary))
     for e in summary.get("events", [])[:10]:
-        click.echo(f"  event: {e}", err=True)
+        click.echo(f"  event: t={e['t']}s {e['kind']}: {e['cause']} {e['detail']}".rstrip(), err=True)
     if paths:
         click.echo(f"report: {paths.get('topview')} and {out_dir}", err=False)
     sys.stdout.flush()

@@ -78,7 +78,8 @@ def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
         "robot_radius_m": rig.robot.radius_m,
         "reached_goal": bool(result.success),
         "stage_ms": {
-            k: _stats([c[k] for c in cyc]) for k in ("occupancy", "rough_path", "bounds", "qp", "replan", "total")
+            k: _stats([c[k] for c in cyc])
+            for k in ("occupancy", "rough_path", "bounds", "qp", "replan", "total")
         },
         "qp_iterations": {"median": float(np.median([c["qp_iterations"] for c in cyc])) if cyc else None},
         "statuses": result.plan_statuses,

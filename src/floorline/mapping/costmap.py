@@ -180,7 +180,10 @@ class LayeredCostmap:
         height = ny_s * self.static_resolution
         self.resolution = cfg.resolution
         self.origin = self.static_origin.copy()
-        self.shape = (max(1, math.ceil(height / cfg.resolution - 1e-9)), max(1, math.ceil(width / cfg.resolution - 1e-9)))
+        self.shape = (
+            max(1, math.ceil(height / cfg.resolution - 1e-9)),
+            max(1, math.ceil(width / cfg.resolution - 1e-9)),
+        )
         rows, cols = np.indices(self.shape)
         centres = cells.cell_centers(rows.ravel(), cols.ravel(), self.origin, self.resolution)
         self._static_master = self._static_clearance(centres).reshape(self.shape).astype(np.float32)
@@ -191,7 +194,11 @@ class LayeredCostmap:
         self.obstacles = OccupancyGrid(self.origin, (self.window_cells, self.window_cells), cfg.occupancy)
         self._credible = np.zeros((self.window_cells,) * 2, dtype=bool)
         self._dyn_dist = np.full((self.window_cells,) * 2, cfg.max_distance_m, dtype=np.float32)
-        centre = np.asarray(start_xy, dtype=float) if start_xy is not None else self.origin + 0.5 * np.array([width, height])
+        centre = (
+            np.asarray(start_xy, dtype=float)
+            if start_xy is not None
+            else self.origin + 0.5 * np.array([width, height])
+        )
         self._place_window(centre, keep=False)
 
     # --- geometry ---------------------------------------------------------------------------------
@@ -248,7 +255,10 @@ class LayeredCostmap:
         robot_xy = np.asarray(robot_xy, dtype=float).reshape(2)
         recentered = False
         centre = self.window_origin + 0.5 * self.window_cells * self.resolution
-        if np.all(np.isfinite(robot_xy)) and np.max(np.abs(robot_xy - centre)) > cfg.recenter_fraction * cfg.window_m:
+        if (
+            np.all(np.isfinite(robot_xy))
+            and np.max(np.abs(robot_xy - centre)) > cfg.recenter_fraction * cfg.window_m
+        ):
             recentered = self._place_window(robot_xy)
         if rays is not None:
             self.obstacles.update(rays, weights=weights)
@@ -263,7 +273,9 @@ class LayeredCostmap:
             return UpdateStats(0, 0, recentered)
         self._credible = cred
         rows, cols = np.nonzero(changed)
-        recomputed = self._recompute_dist((int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max())))
+        recomputed = self._recompute_dist(
+            (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
+        )
         return UpdateStats(n_changed, recomputed, recentered)
 
     def _denoise(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -291,7 +303,10 @@ class LayeredCostmap:
         g = math.ceil(cap / self.resolution) + 1
         r0, r1, c0, c1 = box
         inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))
-        outer = (slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1), slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1))
+        outer = (
+            slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1),
+            slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1),
+        )
         d = _capped_edt(self._credible[outer], self.resolution, cap)
         ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
         ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)

@@ -200,7 +200,9 @@ class OccupancyGrid:
         return (r >= 0) & (r < ny) & (c >= 0) & (c < nx)
 
     # --- update ------------------------------------------------------------------------------
-    def update(self, frame: FrameObstacles, weights: ArrayLike | None = None, *, kernel: str = "auto") -> None:
+    def update(
+        self, frame: FrameObstacles, weights: ArrayLike | None = None, *, kernel: str = "auto"
+    ) -> None:
         """Fold one frame's rays into the grid (all rays at once; see the module docstring).
 
         ``weights`` (one per ray, in [0, 1]; default 1) scale both increments: a ray the segmenter is
@@ -281,7 +283,9 @@ class OccupancyGrid:
         )
 
 
-def _apply_rays_numpy(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max) -> None:  # type: ignore[no-untyped-def]
+def _apply_rays_numpy(
+    logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max
+) -> None:  # type: ignore[no-untyped-def]
     """Vectorised reference of the per-frame update (see :meth:`OccupancyGrid.update`)."""
     ny, nx = logodds.shape
     ray, i, cx, ry = bresenham_rays(c0, r0, c1, r1)

@@ -91,10 +91,14 @@ class EpisodeConfig:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
-            raise InputError(f"must be a positive finite number of seconds, got {self.max_time_s}", field="--max-time")
+            raise InputError(
+                f"must be a positive finite number of seconds, got {self.max_time_s}", field="--max-time"
+            )
         noise = np.asarray(self.pose_noise, dtype=float)
         if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise InputError(f"needs three finite numbers >= 0, got {list(self.pose_noise)}", field="--pose-noise")
+            raise InputError(
+                f"needs three finite numbers >= 0, got {list(self.pose_noise)}", field="--pose-noise"
+            )
 
 
 @dataclass(frozen=True)
@@ -207,7 +211,8 @@ class EpisodeResult:
             "recoveries": self.recoveries,
             "plan_statuses": self.plan_statuses,
             "events": [
-                {"t": round(e.t, 2), "kind": e.kind, "cause": e.cause, "detail": e.detail} for e in self.events[:200]
+                {"t": round(e.t, 2), "kind": e.kind, "cause": e.cause, "detail": e.detail}
+                for e in self.events[:200]
             ],
             "notes": self.notes[:50],
             "faults": self.faults[:50],
@@ -238,7 +243,9 @@ class EpisodeRunner:
         self.prior = PriorMap.from_world(world)
         # The stack stops once it *believes* itself well inside the success circle.
         stack_cfg = self.config.stack
-        stack_cfg = replace(stack_cfg, goal_tolerance_m=0.5 * min(stack_cfg.goal_tolerance_m, self.config.goal_tolerance_m))
+        stack_cfg = replace(
+            stack_cfg, goal_tolerance_m=0.5 * min(stack_cfg.goal_tolerance_m, self.config.goal_tolerance_m)
+        )
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg)
 
     # --- sensing through faults ---------------------------------------------------------------
@@ -252,7 +259,9 @@ class EpisodeRunner:
             p[2] = wrap_angle(p[2])
         return p
 
-    def _observe(self, sim: SimulatorLike, belief: NDArray[np.float64], t: float, notes: list[str]) -> Observation | None:
+    def _observe(
+        self, sim: SimulatorLike, belief: NDArray[np.float64], t: float, notes: list[str]
+    ) -> Observation | None:
         source: Any = sim if self.faults is None else self.faults.wrap_sensors(sim, t)
         try:
             obs = self.perception.observe(source, belief)
@@ -349,7 +358,7 @@ class EpisodeRunner:
                     cmd = stack.control(self._believed(sim.pose(), t), t)
                 v, w = cmd.v, cmd.w
                 if self.faults is not None:
-                    v, w = self.faults.command(v, w)
+                    v, w = self.faults.command(v, w, t)
                 collided = sim.step(v, w, ctrl_dt)
                 t += ctrl_dt
                 traj.append(sim.pose().copy())
@@ -369,7 +378,9 @@ class EpisodeRunner:
             if collision or success:
                 break
         trajectory = np.asarray(traj)
-        length = float(np.sum(np.hypot(*np.diff(trajectory[:, :2], axis=0).T))) if len(trajectory) > 1 else 0.0
+        length = (
+            float(np.sum(np.hypot(*np.diff(trajectory[:, :2], axis=0).T))) if len(trajectory) > 1 else 0.0
+        )
         if shortest_path_m is None:
             shortest_path_m = self.shortest_path(sim)
         aborted = stack.state == "aborted" and not (success or collision)
@@ -415,18 +426,38 @@ class EpisodeRunner:
         )
 
     def _false_obstacles_in_way(self, sim: SimulatorLike) -> bool:
-        """Are there credible cells, with nothing real near them, within 1.5 m of the robot or on the
-        remaining true shortest way (a straight look towards the goal is enough to name the cause)?"""
-        pts = self.stack.costmap.credible_points()
+        """Did false obstacles block the robot? Credible cells with no true surface within
+        ``false_obstacle_m`` are false; they are to blame when they lie within 1.5 m of the robot, or
+        when the costmap has no route to the goal with them and has one without them (the
+        counterfactual, on a copy of the costmap)."""
+        import copy
+
+        from floorline.planning.costmap_planner import NoRouteError, plan_on_costmap
+
+        cm = self.stack.costmap
+        pts = cm.credible_points()
         if len(pts) == 0:
             return False
-        true_d = np.asarray(sim.clearance_many(pts), dtype=float)
-        false_pts = pts[true_d > self.config.false_obstacle_m]
+        false_pts = pts[np.asarray(sim.clearance_many(pts), dtype=float) > self.config.false_obstacle_m]
         if len(false_pts) == 0:
             return False
-        p = sim.pose()[:2]
-        near = np.hypot(*(false_pts - p).T) <= 1.5
-        return bool(near.any())
+        robot = sim.pose()[:2]
+        if bool(np.any(np.hypot(*(false_pts - robot).T) <= 1.5)):
+            return True
+        try:
+            plan_on_costmap(cm, robot, self.goal)
+            return False
+        except NoRouteError:
+            pass
+        clean = copy.deepcopy(cm)
+        r, c = clean.obstacles.cell_of(false_pts)
+        clean.obstacles.logodds[r, c] = 0.0
+        clean.update(None, robot)
+        try:
+            plan_on_costmap(clean, robot, self.goal)
+        except NoRouteError:
+            return False
+        return True
 
     def shortest_path(self, sim: SimulatorLike) -> float:
         """Shortest collision-free path (m) in the true world (every obstacle present) to the success
@@ -464,19 +495,22 @@ def run_world(
     record_every: int = 0,
     threads: int = 2,
     perception: Perception | None = None,
-    faults: Any = None,
+    faults: str | None = None,
     stack: StackConfig | None = None,
     keep_plans: bool = False,
 ) -> EpisodeResult:
-    """Run one episode of ``mode`` in ``world``; ``perception`` may be passed in to reuse a loaded model."""
+    """Run one episode of ``mode`` in ``world``; ``perception`` may be passed in to reuse a loaded model.
+    ``faults``: a fault preset name or YAML file (issue 12), None for none."""
+    from floorline.navigation.fault_hooks import FaultHooks
     from floorline.sim import Simulator
 
+    hooks = FaultHooks.load(faults, seed) if faults else None
     config = EpisodeConfig(
         max_time_s=max_time_s, pose_noise=pose_noise, record_every=record_every, keep_plans=keep_plans,
         stack=stack if stack is not None else StackConfig(),
     )  # fmt: skip
     perception = perception or make_perception(mode, rig, model=model, threads=threads)
-    runner = EpisodeRunner(world, rig, perception, config, seed=seed, faults=faults)
+    runner = EpisodeRunner(world, rig, perception, config, seed=seed, faults=hooks)
     sim = Simulator(world, rig, seed=abs(int(seed)))
     try:
         return runner.run(sim)
@@ -498,10 +532,14 @@ def run_episode(
     out_dir: str | Path | None = None,
     rerun_path: str | Path | None = None,
     progress: bool = True,
-    faults: Any = None,
+    faults: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Run and (with ``out_dir``) write the report; returns the summary JSON and the written paths."""
     world, rig = load_inputs(world_path, rig_path)
+    if faults:  # a bad spec fails before the episode
+        from floorline.navigation.faults import load_fault_spec
+
+        load_fault_spec(faults)
     if rerun_path is not None:  # fail before the episode, not after it
         from floorline.io.recording import _import_rerun
 
@@ -513,7 +551,7 @@ def run_episode(
     )  # fmt: skip
     wall = time.perf_counter() - t0
     summary = result.summary()
-    summary.update({"mode": mode, "world": world.name, "wall_s": round(wall, 2)})
+    summary.update({"mode": mode, "world": world.name, "wall_s": round(wall, 2), "fault_spec": faults})
     paths: dict[str, str] = {}
     if out_dir is not None:
         from floorline.io.report import write_navigation_report

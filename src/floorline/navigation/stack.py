@@ -189,7 +189,9 @@ class NavigationStack:
         if len(ss) == 0:
             return False
         x, y, _, _ = self.reference.interpolate(ss)
-        return bool(np.any(self.costmap.clearance(np.column_stack([x, y])) < self.costmap.config.lethal_radius_m))
+        return bool(
+            np.any(self.costmap.clearance(np.column_stack([x, y])) < self.costmap.config.lethal_radius_m)
+        )
 
     def replan(self, pose: NDArray[np.float64], t: float, cause: str) -> bool:
         """Cost-aware A* on the costmap from the robot to the goal; False (and an event) if none."""

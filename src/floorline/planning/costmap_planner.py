@@ -8,13 +8,18 @@ plan lacks, a replan searches the costmap's master grid (0.05 m): the cell cost 
 
 so a route prefers wide passages but takes a narrow one when that is the only way, and never one the
 local planner will refuse (both treat ``clearance < lethal radius`` as a collision). The search is
-pyastar2d's compiled A* (8-connected, octile heuristic, admissible since every w ≥ 1), not a new
-hand-written one. The cell route is then turned into a reference line in three named steps:
+pyastar2d's compiled A* (8-connected; every w ≥ 1 keeps its heuristic admissible), not a new
+hand-written one. pyastar2d charges a diagonal step like a straight one (Chebyshev length), so its
+cell routes zig-zag; the first step below pulls them taut. The cell route becomes a reference line in
+four named steps:
 
-1. **thin**: keep every ``waypoint_spacing_m`` of the cell route (plus its ends);
-2. **smooth**: a mean filter, except where a smoothed segment would come closer than the lethal radius
+1. **pull**: any-angle shortcuts (string pulling) of the cell route: a shortcut is taken when it keeps
+   the lethal clearance and meets no higher cost than the stretch of route it replaces, so the taut
+   route stays in the A* route's passage and keeps its preference for open space;
+2. **thin**: keep every ``waypoint_spacing_m`` of the pulled route (plus its ends);
+3. **smooth**: a mean filter, except where a smoothed segment would come closer than the lethal radius
    (there the segment keeps its unsmoothed points, as the 1 m planner does);
-3. **spline**: the reference line's cubic spline; if the spline itself cuts a corner into the lethal
+4. **spline**: the reference line's cubic spline; if the spline itself cuts a corner into the lethal
    zone, the waypoints are densified and fitted again.
 """
 
@@ -140,10 +145,47 @@ def plan_on_costmap(
     cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
     cells_xy[0], cells_xy[-1] = start, goal
     del clear
-    waypoints = _thin(cells_xy, cfg.waypoint_spacing_m)
+    pulled = _pull_string(costmap, cells_xy, lethal)
+    waypoints = _thin(_densify(pulled, cfg.waypoint_spacing_m), cfg.waypoint_spacing_m)
     smooth = _smooth_keeping_clear(costmap, waypoints, cfg.smooth_window, lethal)
     reference = _spline_keeping_clear(costmap, smooth, waypoints, lethal)
     return CostmapPath(cells_xy=cells_xy, waypoints=smooth, reference=reference, cost=cost)
+
+
+def _segment_ok(costmap: LayeredCostmap, a: NDArray[np.float64], b: NDArray[np.float64], lethal: float,
+                max_cost: float) -> bool:  # fmt: skip
+    n = max(2, int(np.ceil(np.hypot(*(b - a)) / (0.5 * costmap.resolution))) + 1)
+    pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    d = costmap.clearance(pts)
+    if np.any(d < lethal):
+        return False
+    return bool(np.max(inflation_cost(d, costmap.config)) <= max_cost)
+
+
+def _pull_string(costmap: LayeredCostmap, route: NDArray[np.float64], lethal: float,
+                 stride: int = 3, max_len_m: float = 4.0) -> NDArray[np.float64]:  # fmt: skip
+    """Greedy line-of-sight shortcuts of a cell route (see the module docstring, step 1)."""
+    if len(route) <= 2:
+        return route.copy()
+    cost = inflation_cost(costmap.clearance(route), costmap.config).astype(float)
+    out = [route[0]]
+    i, n = 0, len(route)
+    while i < n - 1:
+        best = i + 1
+        j = min(i + stride, n - 1)
+        while True:
+            if np.hypot(*(route[j] - route[i])) > max_len_m:
+                break
+            if _segment_ok(costmap, route[i], route[j], lethal, float(cost[i : j + 1].max()) + 1.0):
+                best = j
+            else:
+                break
+            if j == n - 1:
+                break
+            j = min(j + stride, n - 1)
+        out.append(route[best])
+        i = best
+    return np.asarray(out)
 
 
 def _thin(pts: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:

@@ -1,0 +1,158 @@
+"""The layered costmap against independent truth: brute-force distances, a full recompute, closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+from floorline.errors import InputError
+from floorline.mapping.costmap import LETHAL, CostmapConfig, LayeredCostmap, inflation_cost
+from floorline.mapping.prior_map import PriorMap
+from floorline.perception.obstacle_points import FrameObstacles
+
+ROOM = [[0, 0, 8, 0], [8, 0, 8, 6], [8, 6, 0, 6], [0, 6, 0, 0]]
+
+
+def room_costmap(**kw) -> LayeredCostmap:
+    prior = PriorMap.from_walls(ROOM, 0.1, (-0.05, -0.05, 8.05, 6.05))
+    return LayeredCostmap(prior, CostmapConfig(**kw), start_xy=(4.0, 3.0))
+
+
+def hits(cam, pts) -> FrameObstacles:
+    """Rays from ``cam`` that end on obstacle points ``pts`` (N, 2)."""
+    pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+    d = np.hypot(*(pts - cam).T)
+    return FrameObstacles(np.asarray(cam, float), pts, np.ones(len(pts), bool), d, np.zeros(len(pts)),
+                          np.arange(len(pts)), 5.0)  # fmt: skip
+
+
+def free_rays(cam, ends) -> FrameObstacles:
+    ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+    d = np.hypot(*(ends - cam).T)
+    return FrameObstacles(np.asarray(cam, float), ends, np.zeros(len(ends), bool), d, np.zeros(len(ends)),
+                          np.arange(len(ends)), 5.0)  # fmt: skip
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.3, 7.7), st.floats(0.3, 5.7))
+def test_static_clearance_matches_brute_force_distance_to_wall_cells(x, y) -> None:
+    cm = room_costmap()
+    fine = PriorMap.from_walls(ROOM, 0.1, (-0.05, -0.05, 8.05, 6.05)).fine_grid()
+    r, c = np.nonzero(fine.blocked)
+    centres = fine.cell_centers(r, c)
+    truth = min(float(np.min(np.hypot(*(centres - [x, y]).T))), cm.config.max_distance_m)
+    # bilinear interpolation of a distance field between cell centres errs by at most ~half a cell
+    assert abs(cm.static_clearance([[x, y]])[0] - truth) <= 0.5 * fine.resolution + 1e-6
+
+
+def test_obstacle_becomes_credible_and_clearance_is_the_distance_to_its_cell() -> None:
+    cm = room_costmap()
+    cam = np.array([2.0, 3.0])
+    p = np.array([[4.0, 3.0]])
+    for _ in range(6):
+        cm.update(hits(cam, np.vstack([p, p + [0.0, 0.03], p + [0.0, 0.06]])), cam)
+    pts = cm.credible_points()
+    assert len(pts) >= 2
+    q = np.array([[4.0, 2.3]])
+    truth = float(np.min(np.hypot(*(pts - q[0]).T)))
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=0.03)
+    assert cm.clearance(q)[0] <= cm.static_clearance(q)[0]
+
+
+def test_incremental_distance_field_equals_a_full_recompute() -> None:
+    cm = room_costmap()
+    rng = np.random.default_rng(3)
+    cam = np.array([4.0, 3.0])
+    for k in range(25):
+        pts = rng.uniform([1, 1], [7, 5], (rng.integers(1, 6), 2))
+        frame = hits(cam, pts) if k % 3 else free_rays(cam, rng.uniform([1, 1], [7, 5], (40, 2)))
+        cm.update(frame, cam)
+        full = ndimage.distance_transform_edt(~cm._credible) * cm.resolution if cm._credible.any() else None
+        expect = np.full(cm._credible.shape, cm.config.max_distance_m) if full is None else np.minimum(
+            full, cm.config.max_distance_m)  # fmt: skip
+        np.testing.assert_allclose(cm._dyn_dist, expect, atol=1e-5)
+
+
+def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:
+    cm = room_costmap(denoise_min_group=2)
+    raw = np.zeros((10, 10), bool)
+    raw[2, 2] = True  # isolated
+    raw[6, 6] = raw[6, 7] = True  # a pair
+    raw[0, 9] = raw[1, 8] = True  # a diagonal pair is 8-connected
+    out = cm._denoise(raw)
+    assert not out[2, 2] and out[6, 6] and out[6, 7] and out[0, 9] and out[1, 8]
+    cm3 = room_costmap(denoise_min_group=3)
+    assert not cm3._denoise(raw).any()
+
+
+def test_inflation_cost_closed_form() -> None:
+    cfg = CostmapConfig(robot_radius_m=0.2, lethal_margin_m=0.03, inflation_radius_m=1.0, cost_scaling=3.0)
+    d = np.array([0.0, 0.229, 0.23, 0.5, 1.0, 1.01])
+    c = inflation_cost(d, cfg)
+    assert c[0] == LETHAL and c[1] == LETHAL
+    assert c[2] == 252
+    assert c[3] == round(252 * math.exp(-3.0 * (0.5 - 0.23)))
+    assert c[4] == round(252 * math.exp(-3.0 * (1.0 - 0.23))) and c[5] == 0
+
+
+def test_rolling_window_keeps_obstacles_in_place_and_memory_fixed() -> None:
+    prior = PriorMap.from_walls([[0, 0, 40, 0], [40, 0, 40, 6], [40, 6, 0, 6], [0, 6, 0, 0]], 0.1,
+                                (-0.05, -0.05, 40.05, 6.05))  # fmt: skip
+    cm = LayeredCostmap(prior, CostmapConfig(window_m=8.0), start_xy=(2.0, 3.0))
+    before = cm.obstacles.logodds.nbytes
+    cam = np.array([2.0, 3.0])
+    for _ in range(6):
+        cm.update(hits(cam, [[4.0, 3.0], [4.0, 3.03], [4.0, 3.06]]), cam)
+    assert cm.obstacle_clearance([[4.0, 3.0]])[0] < 0.05
+    cm.update(None, (4.5, 3.0))  # a small move: the window shifts, the obstacle stays where it is
+    assert cm.obstacle_clearance([[4.0, 3.0]])[0] < 0.05
+    cm.update(None, (30.0, 3.0))  # far away: it falls out of the window and is forgotten
+    assert cm.obstacle_clearance([[4.0, 3.0]])[0] == pytest.approx(cm.config.max_distance_m)
+    assert cm.obstacles.logodds.nbytes == before
+    x0, y0, x1, y1 = cm.window_bounds
+    assert x0 < 30.0 < x1 and y0 < 3.0 < y1
+
+
+def test_clear_beyond_forgets_far_cells_and_keeps_near_ones() -> None:
+    cm = room_costmap()
+    cam = np.array([2.0, 3.0])
+    for _ in range(12):  # the far pair, 4 m away, needs ~9 sightings (K1 / 4 m each)
+        cm.update(
+            hits(cam, [[2.6, 3.0], [2.6, 3.03], [2.6, 3.06], [6.0, 3.0], [6.0, 3.03], [6.0, 3.06]]), cam
+        )
+    forgotten = cm.clear_beyond(cam, 1.0)
+    assert forgotten >= 2
+    assert cm.obstacle_clearance([[2.6, 3.0]])[0] < 0.05
+    assert cm.obstacle_clearance([[6.0, 3.0]])[0] > 1.0
+
+
+def test_confidence_weights_scale_the_increment() -> None:
+    a, b = room_costmap(), room_costmap()
+    cam = np.array([2.0, 3.0])
+    f = hits(cam, [[4.0, 3.0]])
+    a.update(f, cam)
+    b.update(f, cam, weights=[0.25])
+    r, c = a.obstacles.cell_of([[4.0, 3.0]])
+    la, lb = a.obstacles.logodds[r[0], c[0]], b.obstacles.logodds[r[0], c[0]]
+    assert la > 0 and lb == pytest.approx(0.25 * la)
+
+
+def test_bad_config_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="window_m"):
+        CostmapConfig(window_m=0.01)
+    with pytest.raises(InputError, match="max_distance_m"):
+        CostmapConfig(max_distance_m=0.1)
+
+
+def test_warehouse_map_costmap_is_bounded(nav2_maps) -> None:
+    from floorline.io.map_server import load_map
+
+    prior = PriorMap.from_map(load_map(nav2_maps / "warehouse.yaml"))
+    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(0.0, 0.0))
+    assert cm.static_resolution == pytest.approx(0.03)  # the static layer keeps the map's own cells
+    assert cm.nbytes() < 200 * 2**20

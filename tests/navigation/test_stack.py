@@ -1,0 +1,120 @@
+"""The navigation stack in a fake simulator (no MuJoCo): costmap, replanning, every recovery step."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fake_sim import FakeSim, box_world
+
+from floorline.errors import InputError
+from floorline.navigation.behaviors import RecoveryConfig
+from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
+from floorline.navigation.stack import StackConfig
+from floorline.perception.modes import LidarPerception, Observation, Perception
+from floorline.perception.obstacle_points import FrameObstacles
+from floorline.rig import RigConfig
+
+RIG = RigConfig()
+
+
+class PhantomPerception(Perception):
+    """Scripted perception: obstacle rays to a false wall across the room at ``x`` (nothing is
+    there), for ``until_s`` seconds of calls (then it sees nothing at all)."""
+
+    name = "phantom"
+
+    def __init__(self, rig, x: float, y0: float, y1: float, until_s: float = math.inf, dt: float = 0.1):
+        super().__init__(rig)
+        self.pts = np.column_stack([np.full(121, x), np.linspace(y0, y1, 121)])
+        self.until, self.dt, self.t = until_s, dt, 0.0
+
+    def observe(self, source, pose):
+        self.t += self.dt
+        if self.t > self.until:
+            return Observation(None)
+        cam = np.asarray(pose[:2], dtype=float)
+        d = np.hypot(*(self.pts - cam).T)
+        rays = FrameObstacles(cam, self.pts, np.ones(len(d), bool), d, np.zeros(len(d)),
+                              np.arange(len(d)), 8.0)  # fmt: skip
+        return Observation(rays)
+
+
+def run(world, perception, sim, **kw):
+    cfg = EpisodeConfig(**kw)
+    return EpisodeRunner(world, RIG, perception, cfg).run(sim, shortest_path_m=1.0)
+
+
+def test_lidar_drives_round_an_unknown_disc_on_the_costmap() -> None:
+    w = box_world("corridor", 10, 4, [1, 2, 0], [9, 2])
+    sim = FakeSim(w, RIG, discs=[(5.0, 2.0, 0.4)])
+    res = run(w, LidarPerception(RIG), sim, max_time_s=60.0)
+    assert res.success and not res.collision, res.summary()
+    assert np.min(np.hypot(*(res.trajectory[:, :2] - [5.0, 2.0]).T)) > 0.4 + RIG.robot.radius_m
+    # the costmap held the disc: its credible cells lie on the disc's rim
+    pts = res.occupancy.cell_centers(*np.nonzero(res.occupancy.credible_mask()))
+    assert len(pts) and np.all(sim.clearance_many(pts) < 0.1)
+
+
+def test_unreachable_goal_at_the_start_names_start_and_goal() -> None:
+    w = box_world("split", 8, 4, [1, 2, 0], [7, 2], inner=[[4, 0, 4, 4]])
+    with pytest.raises(InputError, match=r"start \(1\.0, 2\.0\).*goal \(7\.0, 2\.0\)"):
+        EpisodeRunner(w, RIG, LidarPerception(RIG), EpisodeConfig())
+
+
+def test_false_wall_runs_every_recovery_then_aborts_with_the_reason() -> None:
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+    sim = FakeSim(w, RIG)
+    rec = RecoveryConfig(max_retries=5, wait_s=2.0)
+    res = run(w, PhantomPerception(RIG, 4.0, 0.1, 3.9), sim, max_time_s=120.0,
+              stack=StackConfig(recovery=rec))  # fmt: skip
+    assert res.aborted and not res.success and not res.collision
+    assert res.failure_cause == "false_obstacle"
+    assert "recovery exhausted" in res.abort_reason
+    steps = [e.detail.split(":")[0] for e in res.events if e.kind == "recovery"]
+    assert steps[:5] == ["clear", "spin", "backup", "wait", "clear"], steps
+    # Each timed behaviour did what it says, measured on the driven trajectory.
+    t, tr = res.traj_t, res.trajectory
+    done = {e.detail: e.t for e in res.events if e.kind == "recovery_done"}
+    began = {e.detail.split(":")[0]: e.t for e in res.events if e.kind == "recovery"}
+    spin = (t >= began["spin"]) & (t <= done["spin"])
+    assert np.unwrap(tr[spin, 2])[-1] - np.unwrap(tr[spin, 2])[0] == pytest.approx(2 * math.pi, abs=0.1)
+    back = (t >= began["backup"]) & (t <= done["backup"])
+    p0, p1 = tr[back][0], tr[back][-1]
+    assert -(p1[:2] - p0[:2]) @ [math.cos(p0[2]), math.sin(p0[2])] == pytest.approx(0.3, abs=0.02)
+    wait = (t >= began["wait"]) & (t <= done["wait"])
+    assert np.ptp(tr[wait, :2], axis=0).max() < 1e-9 and done["wait"] - began["wait"] >= 2.0 - 0.06
+    assert res.recoveries == 5
+
+
+def test_no_stall_longer_than_the_progress_window_without_a_recovery() -> None:
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+    res = run(w, PhantomPerception(RIG, 4.0, 0.1, 3.9), FakeSim(w, RIG), max_time_s=90.0)
+    allowance = StackConfig().progress.time_allowance_s
+    anchor_t, anchor_xy = 0.0, np.asarray(res.cycles[0].pose[:2])
+    recovering = {round(e.t, 3) for e in res.events if e.kind in ("recovery", "abort")}
+    for c in res.cycles:
+        xy = np.asarray(c.pose[:2])
+        if np.hypot(*(xy - anchor_xy)) >= 0.5 or c.state != "navigating" or round(c.t, 3) in recovering:
+            anchor_t, anchor_xy = c.t, xy
+        assert c.t - anchor_t <= allowance + 0.25, f"stood still from {anchor_t:.1f} s to {c.t:.1f} s"
+
+
+def test_clear_forgets_a_transient_false_wall_and_the_robot_arrives() -> None:
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+    res = run(w, PhantomPerception(RIG, 4.0, 0.1, 3.9, until_s=1.5), FakeSim(w, RIG), max_time_s=60.0)
+    assert res.success, res.summary()
+    kinds = [(e.kind, e.detail.split(":")[0]) for e in res.events]
+    assert ("recovery", "clear") in kinds
+    assert any(k == "replan" for k, _ in kinds)
+
+
+def test_the_stack_never_imports_the_simulator() -> None:
+    code = (
+        "import sys, floorline.navigation.stack, floorline.navigation.behaviors, floorline.mapping.costmap; "
+        "assert 'mujoco' not in sys.modules and 'floorline.sim' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

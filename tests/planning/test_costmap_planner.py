@@ -1,0 +1,97 @@
+"""Cost-aware A* on the costmap: never lethal, as short as Dijkstra when costs are off, narrow gaps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import sparse
+from scipy.sparse.csgraph import dijkstra
+
+from floorline.mapping.costmap import CostmapConfig, LayeredCostmap
+from floorline.mapping.prior_map import PriorMap
+from floorline.planning.costmap_planner import CostmapPlannerConfig, NoRouteError, plan_on_costmap
+
+ROOM = [[0, 0, 8, 0], [8, 0, 8, 4], [8, 4, 0, 4], [0, 4, 0, 0]]
+
+
+def costmap_with_wall(gap_lo: float, gap_hi: float) -> LayeredCostmap:
+    """A room split by a wall at x = 4 with one gap [gap_lo, gap_hi] in y."""
+    segs = [*ROOM, [4, 0, 4, gap_lo], [4, gap_hi, 4, 4]]
+    prior = PriorMap.from_walls(segs, 0.1, (-0.05, -0.05, 8.05, 4.05))
+    return LayeredCostmap(prior, CostmapConfig(), start_xy=(1.0, 2.0))
+
+
+def dijkstra_length(free: np.ndarray, res: float, a: tuple[int, int], b: tuple[int, int]) -> float:
+    """8-connected shortest path over ``free`` cells (scipy's Dijkstra: the independent solver)."""
+    ny, nx = free.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    rows, cols, w = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        r0, r1 = slice(0, ny - dr), slice(dr, ny)
+        c0 = slice(max(0, -dc), nx - max(0, dc))
+        c1 = slice(max(0, dc), nx - max(0, -dc) if dc < 0 else nx)
+        ok = free[r0, c0] & free[r1, c1]
+        rows.append(idx[r0, c0][ok])
+        cols.append(idx[r1, c1][ok])
+        w.append(np.full(int(ok.sum()), math.hypot(dr, dc) * res))
+    g = sparse.csr_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(ny * nx,) * 2
+    )
+    d = dijkstra(g, directed=False, indices=idx[a])
+    return float(d[idx[b]])
+
+
+def test_route_keeps_the_lethal_clearance_and_goes_through_the_gap() -> None:
+    cm = costmap_with_wall(2.5, 3.5)
+    path = plan_on_costmap(cm, (1.0, 1.0), (7.0, 1.0))
+    lethal = cm.config.lethal_radius_m
+    assert np.all(cm.clearance(path.reference.xy[2:-2]) >= lethal - 1e-6)
+    through = path.reference.xy[np.argmin(np.abs(path.reference.xy[:, 0] - 4.0))]
+    assert 2.5 < through[1] < 3.5
+
+
+def test_without_costs_the_route_is_as_short_as_dijkstra() -> None:
+    cm = costmap_with_wall(2.5, 3.5)
+    path = plan_on_costmap(cm, (1.0, 1.0), (7.0, 1.0), CostmapPlannerConfig(cost_weight=0.0))
+    a_len = path.reference.length
+    free = cm.clearance_grid() >= cm.config.lethal_radius_m
+    r, c = cm.cell_of(np.array([[1.0, 1.0], [7.0, 1.0]]))
+    truth = dijkstra_length(free, cm.resolution, (int(r[0]), int(c[0])), (int(r[1]), int(c[1])))
+    # An 8-connected grid path overestimates the Euclidean shortest path by at most 1/cos(22.5°)
+    # (8.2 %); the pulled any-angle route must lie between the two (a cell's diagonal of slack for the
+    # exact end points and the spline).
+    slack = 2 * math.sqrt(2) * cm.resolution
+    assert truth / 1.0824 - slack <= a_len <= truth + slack
+
+
+def test_a_gap_narrower_than_the_lethal_diameter_is_no_route() -> None:
+    cm = costmap_with_wall(2.0, 2.0 + 0.42)  # 0.32 m clear between the walls' faces < 2 × 0.23
+    with pytest.raises(NoRouteError, match="no route"):
+        plan_on_costmap(cm, (1.0, 1.0), (7.0, 1.0))
+    wide = costmap_with_wall(2.0, 2.0 + 0.7)  # 0.6 m clear: a 0.4 m robot passes
+    path = plan_on_costmap(wide, (1.0, 1.0), (7.0, 1.0))
+    assert path.reference.xy[-1] == pytest.approx([7.0, 1.0], abs=1e-6)
+
+
+def test_cost_weight_prefers_the_wide_passage_over_the_narrow_short_one() -> None:
+    # Two gaps: a narrow one on the straight line, a wide one 1.2 m aside.
+    segs = [*ROOM, [4, 0, 4, 0.8], [4, 1.45, 4, 2.2], [4, 3.8, 4, 4]]
+    prior = PriorMap.from_walls(segs, 0.1, (-0.05, -0.05, 8.05, 4.05))
+    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(1.0, 1.1))
+    short = plan_on_costmap(cm, (1.0, 1.1), (7.0, 1.1), CostmapPlannerConfig(cost_weight=0.0))
+    safe = plan_on_costmap(cm, (1.0, 1.1), (7.0, 1.1), CostmapPlannerConfig(cost_weight=10.0))
+
+    def y_at_wall(p):
+        return p.reference.xy[np.argmin(np.abs(p.reference.xy[:, 0] - 4.0)), 1]
+
+    assert 0.8 < y_at_wall(short) < 1.45
+    assert 2.2 < y_at_wall(safe) < 3.8
+    assert cm.clearance(safe.reference.xy).min() > cm.clearance(short.reference.xy).min()
+
+
+def test_start_inside_a_lethal_zone_can_still_leave() -> None:
+    cm = costmap_with_wall(1.0, 3.0)
+    path = plan_on_costmap(cm, (3.8, 2.0), (7.0, 2.0))  # 0.15 m from the wall's face: inside lethal
+    assert path.reference.length > 3.0
