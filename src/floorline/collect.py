@@ -45,7 +45,10 @@ from floorline.dataset import SPLITS, DatasetWriter, Frame, label_settings
 from floorline.errors import InputError
 from floorline.rig import RigConfig
 
-STYLES = ("office", "home", "corridor")
+STYLES = ("office", "home", "corridor", "field")
+#: What ``--style mixed`` means: the indoor styles (``field`` is asked for by name, so existing
+#: mixed collections keep their worlds).
+MIXED_STYLES = ("office", "home", "corridor")
 
 
 @dataclass(frozen=True)
@@ -216,9 +219,9 @@ def sim_seed(seed: int, world_index: int) -> int:
 
 
 def parse_styles(style: str) -> list[str]:
-    """``office``, ``office,home`` or ``mixed`` (all styles in turn)."""
+    """``office``, ``office,home,field`` or ``mixed`` (the indoor styles in turn, ``MIXED_STYLES``)."""
     if style.strip() == "mixed":
-        return list(STYLES)
+        return list(MIXED_STYLES)
     styles = [s.strip() for s in style.split(",") if s.strip()]
     bad = [s for s in styles if s not in STYLES]
     if not styles or bad:

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 STYLES = ("office", "home", "corridor")
+#: Styles an episode may use (``episode_specs(styles=...)``); the default cycle stays ``STYLES``.
+ACCEPTED_STYLES = ("office", "home", "corridor", "field")
 
 _PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
 
@@ -40,10 +42,16 @@ class EpisodeSpec:
 
 
 def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None, max_time_s: float,
-                  failures_dir: str | None) -> list[EpisodeSpec]:  # fmt: skip
-    """The episodes of a run: the same worlds for every mode."""
+                  failures_dir: str | None, styles: tuple[str, ...] = STYLES) -> list[EpisodeSpec]:  # fmt: skip
+    """The episodes of a run: the same worlds for every mode; styles taken in turn from ``styles``."""
+    bad = [s for s in styles if s not in ACCEPTED_STYLES]
+    if not styles or bad:
+        from floorline.errors import InputError
+
+        raise InputError(f"unknown style {', '.join(bad) or '(none)'} (valid: {', '.join(ACCEPTED_STYLES)})",
+                         field="styles")  # fmt: skip
     return [
-        EpisodeSpec(i, STYLES[i % len(STYLES)], seed + i, mode, model, max_time_s, failures_dir)
+        EpisodeSpec(i, styles[i % len(styles)], seed + i, mode, model, max_time_s, failures_dir)
         for i in range(episodes)
         for mode in modes
     ]

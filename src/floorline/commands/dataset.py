@@ -31,7 +31,10 @@ def _label_config(project_at: str | None, max_gap: int | None, base=None):  # re
 @click.argument("worlds", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--generate", type=int, default=None, help="Generate N worlds instead of reading WORLD files.")
 @click.option(
-    "--style", default="mixed", show_default=True, help="office, home, corridor, a comma list, or mixed."
+    "--style",
+    default="mixed",
+    show_default=True,
+    help="office, home, corridor, field, a comma list, or mixed (office, home, corridor).",
 )
 @click.option(
     "--seed", type=int, default=0, show_default=True, help="Seeds generated worlds and trajectories."

@@ -15,7 +15,10 @@ def world() -> None:
 
 @world.command()
 @click.option(
-    "--style", type=click.Choice(["office", "home", "corridor"]), required=True, help="Layout style."
+    "--style",
+    type=click.Choice(["office", "home", "corridor", "field"]),
+    required=True,
+    help="Layout style (field: a BARN-like obstacle field).",
 )
 @click.option(
     "--seed", type=click.IntRange(min=0), required=True, help="Random seed (same seed, same world)."

@@ -7,7 +7,9 @@
   shelves, cabinets, boxes, bins, plants;
 - ``home``: a flat split recursively into rooms (binary space partition), a door in every
   partition; sofas, beds, tables, chairs, lamps, plants;
-- ``corridor``: a long hall 2–3.2 m wide, sometimes with side rooms; clutter along the walls.
+- ``corridor``: a long hall 2–3.2 m wide, sometimes with side rooms; clutter along the walls;
+- ``field``: a BARN-like obstacle field of thin posts grown by a cellular automaton in a rectangular
+  enclosure, with a passage for a 0.5 m wide robot (:mod:`floorline.worlds.field`).
 
 Appearance and object kinds come from the split's partition (``textures_for_split``), so ``test``
 worlds look unseen. Start and goal are ≥ 5 m apart (straight line) and joined by a path passable
@@ -48,7 +50,7 @@ from floorline.worlds.schema import (
 )
 from floorline.worlds.textures import textures_for_split
 
-STYLES = ("office", "home", "corridor")
+STYLES = ("office", "home", "corridor", "field")
 SPLITS = ("train", "test")
 GRID_RES_M = 0.05
 MIN_START_GOAL_M = 5.0
@@ -504,7 +506,14 @@ def generate_world(
     name = f"{style}-{split}-{int(seed)}"
     for attempt in range(12):
         rng = np.random.default_rng([hash_kind(style), SPLITS.index(split), int(seed), attempt])
-        world = _try_generate(rng, style, split, name, robot_radius)
+        if style == "field":
+            from floorline.worlds.field import try_generate_field
+
+            world = try_generate_field(
+                rng, split, name, generated_asset_dir(name) / f"{name}.yaml", robot_radius
+            )
+        else:
+            world = _try_generate(rng, style, split, name, robot_radius)
         if world is not None:
             return world
     raise GenerationError(f"no valid {style} world for seed {seed} after 12 attempts")
