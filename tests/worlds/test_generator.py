@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from floorline.worlds.appearance import AppearanceOptions
 from floorline.worlds.errors import WorldError
 from floorline.worlds.generator import STYLES, generate_world, passable_grid, path_exists
 from floorline.worlds.schema import (
@@ -63,15 +64,23 @@ def test_split_partition_holds_in_worlds(split):
     obs_tex = set(textures_for_split("obstacle", split))
     colors = set(textures_for_split("color", split))
     kinds = set(textures_for_split("object", split))
+    any_tex = floors | walls | obs_tex
     for style in STYLES:
         for seed in range(3):
-            w = generate_world(style, seed, split)
+            # without the appearance pass every texture keeps its role ...
+            w = generate_world(style, seed, split, appearance=AppearanceOptions.off())
             assert w.floor.texture in floors and w.walls.texture in walls
             for o in w.obstacles:
                 kind = o.shape if o.shape != "mesh" else "mesh:" + o.file.split("/")[-1].rsplit("_", 1)[0]
                 assert kind in kinds
                 assert o.color in colors
                 assert o.texture is None or o.texture in obs_tex
+            # ... with it (the default), roles mix but every texture stays in the split's pools
+            w = generate_world(style, seed, split)
+            assert w.floor.texture in any_tex and w.walls.texture in any_tex
+            for o in w.obstacles:
+                kind = o.shape if o.shape != "mesh" else "mesh:" + o.file.split("/")[-1].rsplit("_", 1)[0]
+                assert kind in kinds and o.color in colors and (o.texture is None or o.texture in any_tex)
 
 
 def test_doors_are_wide_enough_and_rooms_connected():

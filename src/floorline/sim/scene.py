@@ -4,6 +4,9 @@ Layout of the model:
 
 - the floor: one plane geom (geom group 1, left out of lidar rays) spanning ``World.bounds()``, its
   texture tiled every ``Floor.tile_m`` metres;
+- decals (``World.decals``): thin boxes whose top is ``DECAL_TOP_M`` above the floor, in the floor's
+  geom group (so lidar rays pass over them) and counted as floor by the ground truth
+  (``SceneInfo.floor_geoms``); they are no primitives, so collision checks ignore them;
 - walls and obstacles from :func:`~floorline.worlds.schema.wall_primitives` /
   :func:`~floorline.worlds.schema.obstacle_primitives` (geom group 0). Textured boxes become box
   *meshes* with texture coordinates in metres: MuJoCo's generated coordinates on box faces do not
@@ -54,6 +57,9 @@ SOLID_GROUP = 0
 # 4.0.1; tests/sim checks the rendered period), so one repeat per tile_m needs texrepeat = 2 / tile_m.
 _PLANE_REPEAT_PER_M = 2.0
 _NEAR_M = 0.01  # near clip plane (m): obstacles closer than the robot radius still render
+#: Height (m) of a decal's top face above the floor: enough depth-buffer separation from the plane at
+#: 10 m range (24-bit depth, near plane 1 cm: about 0.6 mm resolution there), flat for any robot.
+DECAL_TOP_M = 0.003
 
 
 @dataclass
@@ -72,8 +78,10 @@ class SceneInfo:
     #: obstacle index -> (mocap body) rest position (world), restored when it appears
     appear_pos: dict[int, NDArray[np.float64]] = field(default_factory=dict)
     primitives: list[Primitive] = field(default_factory=list)
-    #: geom id -> obstacle index (``World.obstacles``); -1 for walls, -2 for the floor
+    #: geom id -> obstacle index (``World.obstacles``); -1 for walls, -2 for the floor and decals
     geom_obstacle: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: geom ids that are floor for the ground truth: the floor plane and every decal
+    floor_geoms: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def _quat_from_mat(R: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -212,7 +220,8 @@ def build_scene(world: World, rig: RigConfig, *, shadows: bool, seed: int = 0) -
     # (measured on an office world, loaded 2-core machine: 120 ms -> 46 ms per RGB frame).
     spec.visual.quality.shadowsize = 2048
 
-    tex = _Textures(spec, seed)
+    # the world's own texture variant; ``seed`` offsets it (0 keeps the world's look)
+    tex = _Textures(spec, int(world.texture_seed) + int(seed))
 
     # --- floor -------------------------------------------------------------------------------
     floor = spec.worldbody.add_geom()
@@ -230,6 +239,39 @@ def build_scene(world: World, rig: RigConfig, *, shadows: bool, seed: int = 0) -
         uniform=True,
         specular=0.1,
     )
+
+    # --- decals: flat floor patches ---------------------------------------------------------
+    decal_meshes: dict[tuple[object, ...], str] = {}
+    for k, dc in enumerate(world.decals):
+        g = spec.worldbody.add_geom()
+        g.name = f"decal{k}"
+        g.group = FLOOR_GROUP
+        g.contype = g.conaffinity = 0
+        dhx, dhy, dhz = float(dc.size[0]) / 2.0, float(dc.size[1]) / 2.0, DECAL_TOP_M / 3.0
+        g.pos = [float(dc.pose[0]), float(dc.pose[1]), DECAL_TOP_M - dhz]
+        g.quat = _yaw_quat(float(dc.pose[2]))
+        texture = world.resolve_texture(dc.texture)
+        if texture is not None:
+            # the image once over the patch's longer side (a crop keeps its aspect)
+            span = 2.0 * max(dhx, dhy)
+            key = ("decal", round(dhx, 6), round(dhy, 6), round(span, 6))
+            if key not in decal_meshes:
+                m = spec.add_mesh()
+                m.name = f"decalmesh{len(decal_meshes)}"
+                v, f, uv = box_mesh_with_uv(dhx, dhy, dhz, span)
+                m.uservert = v
+                m.userface = f
+                m.usertexcoord = uv
+                m.userfacetexcoord = f
+                decal_meshes[key] = m.name
+            g.type = mujoco.mjtGeom.mjGEOM_MESH
+            g.meshname = decal_meshes[key]
+            g.material = tex.material((1.0, 1.0, 1.0, 1.0), texture, specular=0.1)
+        else:
+            g.type = mujoco.mjtGeom.mjGEOM_BOX
+            g.size = [dhx, dhy, dhz]
+            color = dc.color if dc.color is not None else (0.6, 0.6, 0.6)
+            g.material = tex.material((*(float(c) for c in color), 1.0), specular=0.1)
 
     # --- walls and obstacles -----------------------------------------------------------------
     prims = list(wall_primitives(world))
@@ -300,6 +342,12 @@ def build_scene(world: World, rig: RigConfig, *, shadows: bool, seed: int = 0) -
     info.robot_mocap = int(model.body_mocapid[info.robot_body])
     owner = np.full(model.ngeom, -1, dtype=np.int64)
     owner[info.floor_geom] = -2
+    floor_ids = [info.floor_geom]
+    for k in range(len(world.decals)):
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"decal{k}")
+        owner[gid] = -2
+        floor_ids.append(gid)
+    info.floor_geoms = np.asarray(floor_ids, dtype=np.int64)
     for k, p in enumerate(prims):
         if p.source_index >= 0:
             gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"ob{k}")

@@ -236,7 +236,7 @@ class Simulator:
 
     @property
     def geom_obstacle(self) -> NDArray[np.int64]:
-        """Geom id -> obstacle index in ``world.obstacles`` (-1 walls, -2 the floor)."""
+        """Geom id -> obstacle index in ``world.obstacles`` (-1 walls, -2 the floor and decals)."""
         return self._scene.geom_obstacle
 
     def _segment(self, r: mujoco.Renderer) -> NDArray[np.int32]:
@@ -259,7 +259,8 @@ class Simulator:
         if not floor:
             return Render(rgb=rgb, floor=None)
         ids = self._segment(r)
-        return Render(rgb=rgb, floor=ids == self._scene.floor_geom)
+        # floor = the plane and the decals lying on it (flat patches are drivable floor)
+        return Render(rgb=rgb, floor=np.isin(ids, self._scene.floor_geoms))
 
     def render_geom_ids(self) -> NDArray[np.int32]:
         """(H, W) geom id seen at each pixel (-1 = nothing); map to obstacles with :attr:`geom_obstacle`."""

@@ -31,6 +31,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
@@ -49,6 +50,9 @@ from floorline.worlds.schema import (
     validate_world,
 )
 from floorline.worlds.textures import textures_for_split
+
+if TYPE_CHECKING:
+    from floorline.worlds.appearance import AppearanceOptions
 
 STYLES = ("office", "home", "corridor", "field")
 SPLITS = ("train", "test")
@@ -494,9 +498,22 @@ def _half_depth(ob: Obstacle) -> float:
 # the generator
 # ----------------------------------------------------------------------------------------------
 def generate_world(
-    style: str, seed: int, split: str = "train", robot_radius: float = DEFAULT_ROBOT_RADIUS_M
+    style: str,
+    seed: int,
+    split: str = "train",
+    robot_radius: float = DEFAULT_ROBOT_RADIUS_M,
+    appearance: AppearanceOptions | None = None,
 ) -> World:
-    """A random indoor world; the same (style, seed, split) always gives an equal ``World``."""
+    """A random indoor world; the same (style, seed, split, appearance) always gives an equal ``World``.
+
+    ``appearance`` (default ``AppearanceOptions.for_split(split)``: on for train, off for test) adds
+    texture variants, texture-role swaps, distractor objects and floor decals after the layout is
+    made (:mod:`floorline.worlds.appearance`); the layout, start and goal do not depend on it.
+    """
+    from floorline.worlds.appearance import AppearanceOptions as _Opts
+    from floorline.worlds.appearance import apply_appearance
+
+    opts = _Opts.for_split(split) if appearance is None else appearance
     if style not in STYLES:
         raise WorldError(f"unknown style {style!r} (valid: {', '.join(STYLES)})", field="style")
     if split not in SPLITS:
@@ -515,6 +532,13 @@ def generate_world(
         else:
             world = _try_generate(rng, style, split, name, robot_radius)
         if world is not None:
+            passage = robot_radius
+            if style == "field":
+                from floorline.worlds.field import PASSAGE_RADIUS_M
+
+                passage = max(robot_radius, PASSAGE_RADIUS_M)
+            world = apply_appearance(world, style, int(seed), split, opts, passage)
+            validate_world(world, world.source or "<world>", robot_radius)
             return world
     raise GenerationError(f"no valid {style} world for seed {seed} after 12 attempts")
 

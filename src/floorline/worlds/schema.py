@@ -96,6 +96,22 @@ class Obstacle:
 
 
 @dataclass(frozen=True)
+class Decal:
+    """A flat patch on the floor (a rug, a sticker, a pasted object crop): drawn, never an obstacle.
+
+    ``pose`` is (x, y, yaw_rad) of its centre, ``size`` its full (x, y) extent in m. It shows
+    ``texture`` (stretched once over the patch) or else ``color``. Decals lie a few millimetres above
+    the floor plane and count as floor: the camera sees them, the lidar, collision checks and the
+    ground-truth floor mask treat them as drivable floor.
+    """
+
+    pose: Vec3
+    size: Vec2
+    color: Vec3 | None = None
+    texture: str | None = None
+
+
+@dataclass(frozen=True)
 class Lighting:
     """A directional light: ``direction`` points from the scene *towards* the light (world frame).
 
@@ -127,6 +143,11 @@ class World:
     goal: Vec2
     prior_map: Path | None = None
     source: Path | None = field(default=None, compare=False)
+    #: Flat floor patches (drawn only; floor for every sensor and for the ground truth).
+    decals: tuple[Decal, ...] = ()
+    #: Seed of the builtin textures' variant (tint, tones, layout): worlds with equal texture names
+    #: still look different.
+    texture_seed: int = 0
 
     @property
     def base_dir(self) -> Path:
@@ -566,7 +587,8 @@ def primitive_distance(prim: Primitive, xy: Sequence[float]) -> float:
 # ----------------------------------------------------------------------------------------------
 # parsing
 # ----------------------------------------------------------------------------------------------
-_TOP_KEYS = ("name", "prior_map", "walls", "floor", "obstacles", "lighting", "start", "goal")
+_TOP_KEYS = ("name", "prior_map", "walls", "floor", "obstacles", "lighting", "start", "goal", "decals",
+             "texture_seed")  # fmt: skip
 _WALL_KEYS = ("height", "thickness", "texture", "segments")
 _FLOOR_KEYS = ("texture", "tile_m")
 _LIGHT_KEYS = ("direction", "ambient", "diffuse", "specular", "shadows")
@@ -778,6 +800,14 @@ def world_from_dict(data: Any, source: str | Path = "<world>", base_dir: Path | 
             kw["shadows"] = li["shadows"]
         lighting = Lighting(**kw)
 
+    decals = _parse_decals(ctx, d.get("decals"), base_dir)
+    texture_seed = 0
+    if d.get("texture_seed") is not None:
+        ts = d["texture_seed"]
+        if isinstance(ts, bool) or not isinstance(ts, int) or ts < 0:
+            raise ctx.err("texture_seed", f"expected a non-negative integer, got {ts!r}")
+        texture_seed = ts
+
     for k in ("start", "goal"):
         if k not in d:
             raise ctx.err(k, "missing")
@@ -794,7 +824,31 @@ def world_from_dict(data: Any, source: str | Path = "<world>", base_dir: Path | 
         goal=(gx, gy),
         prior_map=prior_map,
         source=src,
+        decals=decals,
+        texture_seed=texture_seed,
     )
+
+
+def _parse_decals(ctx: _Ctx, raw: Any, base: Path | None) -> tuple[Decal, ...]:
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise ctx.err("decals", f"expected a list, got {type(raw).__name__}")
+    out = []
+    for i, d in enumerate(raw):
+        key = f"decals[{i}]"
+        if not isinstance(d, dict):
+            raise ctx.err(key, f"expected a mapping, got {type(d).__name__}")
+        _mapping(ctx, key, d, ("pose", "size", "color", "texture"))
+        for k in ("pose", "size"):
+            if k not in d:
+                raise ctx.err(f"{key}.{k}", "missing")
+        px, py, yaw_deg = _nums(ctx, f"{key}.pose", d["pose"], 3)
+        sx, sy = _nums(ctx, f"{key}.size", d["size"], 2, positive=True)
+        color = _color(ctx, f"{key}.color", d["color"]) if "color" in d else None
+        tex = _texture(ctx, f"{key}.texture", d["texture"], base) if "texture" in d else None
+        out.append(Decal((px, py, math.radians(yaw_deg)), (sx, sy), color, tex))
+    return tuple(out)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -955,6 +1009,15 @@ def world_to_dict(world: World) -> dict[str, Any]:
     }
     out["start"] = [world.start[0], world.start[1], _deg(world.start[2])]
     out["goal"] = list(world.goal)
+    if world.decals:  # optional keys: written only when used, so older files stay as they were
+        out["decals"] = [
+            {"pose": [dc.pose[0], dc.pose[1], _deg(dc.pose[2])], "size": list(dc.size)}
+            | ({"color": list(dc.color)} if dc.color is not None else {})
+            | ({"texture": dc.texture} if dc.texture is not None else {})
+            for dc in world.decals
+        ]
+    if world.texture_seed:
+        out["texture_seed"] = world.texture_seed
     return out
 
 
@@ -965,6 +1028,7 @@ def _referenced_files(world: World) -> list[str]:
         [world.floor.texture]
         + ([world.walls.texture] if world.walls else [])
         + [o.texture for o in world.obstacles if o.texture]
+        + [dc.texture for dc in world.decals if dc.texture]
     )
     refs += [t for t in texs if not is_builtin_texture(t)]
     refs += [o.file for o in world.obstacles if o.file]

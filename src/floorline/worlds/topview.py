@@ -2,7 +2,8 @@
 
 Drawn from the same :class:`~floorline.worlds.schema.Primitive` parts the simulator builds, so the
 picture shows what the robot will meet. Obstacles with ``appear_s`` are hatched and labelled with
-their appearance time; a prior map, when the world has one, is the grey background.
+their appearance time; floor decals are pale dashed patches; a prior map, when the world has one, is
+the grey background.
 """
 
 from __future__ import annotations
@@ -28,6 +29,13 @@ def draw_world(world: World, ax, show_prior_map: bool = True) -> None:
     ax.add_patch(
         Polygon([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], closed=True, fc="#f4f1ea", ec="none", zorder=0)
     )
+    for dc in world.decals:  # flat floor patches: dashed outlines under everything else
+        c, s_ = math.cos(dc.pose[2]), math.sin(dc.pose[2])
+        hx, hy = dc.size[0] / 2, dc.size[1] / 2
+        corners = [(dc.pose[0] + c * u - s_ * v, dc.pose[1] + s_ * u + c * v)
+                   for u, v in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]  # fmt: skip
+        fc = tuple(float(v) for v in dc.color) if dc.color is not None else "#d8cfc0"
+        ax.add_patch(Polygon(corners, closed=True, fc=fc, ec="#999999", ls="--", lw=0.6, alpha=0.5, zorder=1))
     for prim in wall_primitives(world):
         fp = prim.footprint()
         ax.add_patch(Polygon(np.asarray(fp), closed=True, fc="#333333", ec="none", zorder=2))
