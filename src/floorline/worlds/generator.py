@@ -7,7 +7,9 @@
   shelves, cabinets, boxes, bins, plants;
 - ``home``: a flat split recursively into rooms (binary space partition), a door in every
   partition; sofas, beds, tables, chairs, lamps, plants;
-- ``corridor``: a long hall 2–3.2 m wide, sometimes with side rooms; clutter along the walls.
+- ``corridor``: a long hall 2–3.2 m wide, sometimes with side rooms; clutter along the walls;
+- ``field``: a BARN-like obstacle field of thin posts grown by a cellular automaton in a rectangular
+  enclosure, with a passage for a 0.5 m wide robot (:mod:`floorline.worlds.field`).
 
 Appearance and object kinds come from the split's partition (``textures_for_split``), so ``test``
 worlds look unseen. Start and goal are ≥ 5 m apart (straight line) and joined by a path passable
@@ -29,6 +31,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
@@ -48,7 +51,10 @@ from floorline.worlds.schema import (
 )
 from floorline.worlds.textures import textures_for_split
 
-STYLES = ("office", "home", "corridor")
+if TYPE_CHECKING:
+    from floorline.worlds.appearance import AppearanceOptions
+
+STYLES = ("office", "home", "corridor", "field")
 SPLITS = ("train", "test")
 GRID_RES_M = 0.05
 MIN_START_GOAL_M = 5.0
@@ -492,9 +498,22 @@ def _half_depth(ob: Obstacle) -> float:
 # the generator
 # ----------------------------------------------------------------------------------------------
 def generate_world(
-    style: str, seed: int, split: str = "train", robot_radius: float = DEFAULT_ROBOT_RADIUS_M
+    style: str,
+    seed: int,
+    split: str = "train",
+    robot_radius: float = DEFAULT_ROBOT_RADIUS_M,
+    appearance: AppearanceOptions | None = None,
 ) -> World:
-    """A random indoor world; the same (style, seed, split) always gives an equal ``World``."""
+    """A random indoor world; the same (style, seed, split, appearance) always gives an equal ``World``.
+
+    ``appearance`` (default ``AppearanceOptions.for_split(split)``: on for train, off for test) adds
+    texture variants, texture-role swaps, distractor objects and floor decals after the layout is
+    made (:mod:`floorline.worlds.appearance`); the layout, start and goal do not depend on it.
+    """
+    from floorline.worlds.appearance import AppearanceOptions as _Opts
+    from floorline.worlds.appearance import apply_appearance
+
+    opts = _Opts.for_split(split) if appearance is None else appearance
     if style not in STYLES:
         raise WorldError(f"unknown style {style!r} (valid: {', '.join(STYLES)})", field="style")
     if split not in SPLITS:
@@ -504,8 +523,22 @@ def generate_world(
     name = f"{style}-{split}-{int(seed)}"
     for attempt in range(12):
         rng = np.random.default_rng([hash_kind(style), SPLITS.index(split), int(seed), attempt])
-        world = _try_generate(rng, style, split, name, robot_radius)
+        if style == "field":
+            from floorline.worlds.field import try_generate_field
+
+            world = try_generate_field(
+                rng, split, name, generated_asset_dir(name) / f"{name}.yaml", robot_radius
+            )
+        else:
+            world = _try_generate(rng, style, split, name, robot_radius)
         if world is not None:
+            passage = robot_radius
+            if style == "field":
+                from floorline.worlds.field import PASSAGE_RADIUS_M
+
+                passage = max(robot_radius, PASSAGE_RADIUS_M)
+            world = apply_appearance(world, style, int(seed), split, opts, passage)
+            validate_world(world, world.source or "<world>", robot_radius)
             return world
     raise GenerationError(f"no valid {style} world for seed {seed} after 12 attempts")
 
