@@ -55,7 +55,7 @@ def test_obstacle_becomes_credible_and_clearance_is_the_distance_to_its_cell() -
     cam = np.array([2.0, 3.0])
     p = np.array([[4.0, 3.0]])
     for _ in range(6):
-        cm.update(hits(cam, np.vstack([p, p + [0.0, 0.03], p + [0.0, 0.06]])), cam)
+        cm.update(hits(cam, p + np.array([[0.0, 0.0], [0.0, 0.03], [0.0, 0.06]])), cam)
     pts = cm.credible_points()
     assert len(pts) >= 2
     q = np.array([[4.0, 2.3]])

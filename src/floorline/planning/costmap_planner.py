@@ -25,6 +25,7 @@ four named steps:
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -226,7 +227,7 @@ def _spline_keeping_clear(costmap: LayeredCostmap, smooth: NDArray[np.float64], 
 
 def _densify(pts: NDArray[np.float64], step: float) -> NDArray[np.float64]:
     out = [pts[0]]
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         n = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
         out.extend(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
     return np.asarray(out)
