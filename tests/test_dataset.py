@@ -144,7 +144,8 @@ def test_crash_inside_file_write_leaves_no_temp(tmp_path, rig, monkeypatch):
         return real(src, dst)
 
     monkeypatch.setattr(dsmod.os, "replace", flaky_replace)
-    with pytest.raises(OSError, match="disk full"):
+    # A full disk is one line naming the file (issue 12), not a raw OSError.
+    with pytest.raises(InputError, match=r"labels/000000\.png: cannot write \(disk full\)"):
         w.add(make_frame(0, rig))
     assert not list(path.rglob("*.tmp"))
     w._jsonl.close()

@@ -52,8 +52,33 @@ class LazyGroup(click.Group):
         try:
             return super().invoke(ctx)
         except InputError as exc:
-            click.echo(f"floorline: error: {exc}", err=True)
+            click.echo(f"floorline: error: {one_line(str(exc))}", err=True)
             ctx.exit(2)
+        except click.UsageError as exc:
+            # A bad option value: one line (click prints usage, a hint and the error on 3-4 lines).
+            where = exc.ctx.command_path if exc.ctx is not None else "floorline"
+            click.echo(f"floorline: error: {one_line(exc.format_message())} (see '{where} --help')", err=True)
+            ctx.exit(2)
+        except OSError as exc:
+            # The writer boundary: a read-only file system, a full disk, a folder where a file was
+            # meant. One line naming the path, not a traceback (issue 12).
+            where = f"{exc.filename}: " if exc.filename else ""
+            why = exc.strerror or str(exc) or type(exc).__name__
+            click.echo(f"floorline: error: {where}{one_line(why)}", err=True)
+            ctx.exit(2)
+        except (KeyboardInterrupt, click.Abort):
+            # SIGINT: the conventional 128 + 2, as shells and most tools report it (click says
+            # "Aborted!" and exits 1). Writers leave complete or resumable output behind.
+            click.echo("floorline: interrupted", err=True)
+            ctx.exit(130)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: the first non-empty line of a multi-line library message, trimmed."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return lines[0] if lines else text
+    return " ".join(lines)[:400]
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

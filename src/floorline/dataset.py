@@ -49,6 +49,9 @@ _SUBDIRS = ("images", "labels", "gt", "scans")
 # PNG compression: level 3 is ~3x faster to write than the default 6 for rendered frames and only a
 # few percent larger; labels are mostly flat and compress well at any level.
 _PNG_LEVEL = 3
+# Pixel values a weak label (1 drivable, 0 not, 255 ignore) and a ground-truth mask may hold.
+_LABEL_VALUES = np.isin(np.arange(256), (0, 1, 255))
+_GT_VALUES = np.isin(np.arange(256), (0, 1))
 # meta.json entries that a resumed run must repeat exactly: a dataset is one labelling of one collection plan.
 _RESUME_MUST_MATCH = ("label", "collect")
 
@@ -102,19 +105,14 @@ def frame_stem(frame_id: int) -> str:
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        # Whatever happened (including KeyboardInterrupt), leave no half-written temp file behind.
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``.
+
+    No temporary file survives a failure (a kill excepted: ``--resume`` and :func:`relabel` sweep
+    those); an ``OSError`` (read-only file system, full disk) becomes an ``InputError`` naming ``path``.
+    """
+    from floorline.io.outputs import atomic_write_bytes
+
+    atomic_write_bytes(path, data)
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -257,7 +255,10 @@ class DatasetWriter:
                         os.fsync(f.fileno())
             self._clean_temp_files()
         else:
-            self.path.mkdir(parents=True, exist_ok=True)
+            from floorline.io.outputs import writing
+
+            with writing(self.path):
+                self.path.mkdir(parents=True, exist_ok=True)
             self._meta = meta
         for sub in _SUBDIRS:
             (self.path / sub).mkdir(exist_ok=True)
@@ -411,8 +412,37 @@ class DatasetWriter:
 # --- reading -------------------------------------------------------------------------------------
 
 
+#: Hidden folder :func:`relabel` writes new labels into before moving them into ``labels/``.
+LABEL_STAGING = ".labels.pending"
+
+
+@dataclass(frozen=True)
+class DatasetState:
+    """What an interrupted writer left: ``complete`` or ``resumable``, and why.
+
+    Attributes:
+        state: ``"complete"`` (every planned frame written, labels of one setting) or ``"resumable"``.
+        problems: what is unfinished, each with the command that finishes it (empty when complete).
+        notes: harmless traces of an interruption (a partial last line, stale ``meta.json`` counts,
+            temporary files), each one sentence.
+    """
+
+    state: str
+    problems: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def line(self) -> str:
+        """One sentence for the command line."""
+        parts = [self.state, *self.problems, *self.notes]
+        return "; ".join(parts)
+
+
 class Dataset:
-    """A dataset folder opened for reading. Use :meth:`open`."""
+    """A dataset folder opened for reading. Use :meth:`open`.
+
+    ``meta["counts"]`` is always recomputed from ``frames.jsonl`` (the source of truth), so counts a
+    killed writer left stale in ``meta.json`` are never used; :meth:`state` says what was left.
+    """
 
     def __init__(self, path: Path, meta: dict[str, Any], rig: RigConfig, rows: list[dict[str, Any]]) -> None:
         self.path = path
@@ -422,6 +452,70 @@ class Dataset:
         self.frames: list[FrameRecord] = [
             _record_from_row(r, path / "frames.jsonl", i + 1) for i, r in enumerate(rows)
         ]
+        #: bytes of a last ``frames.jsonl`` line without its newline (an interrupted append); not a frame
+        self.partial_tail_bytes = 0
+        #: ``meta.json``'s own counts as stored (they lag behind after a kill)
+        self.stored_counts = meta.get("counts") if isinstance(meta.get("counts"), dict) else None
+        by_split: dict[str, int] = {}
+        by_world: dict[str, int] = {}
+        for r in self.frames:
+            by_split[r.split] = by_split.get(r.split, 0) + 1
+            by_world[r.world] = by_world.get(r.world, 0) + 1
+        self.meta["counts"] = {"frames": len(self.frames), "by_split": by_split, "by_world": by_world}
+
+    def planned_frames(self) -> int | None:
+        """Frames a ``collect`` run planned (frames per world × worlds), or None when not collected."""
+        c = self.meta.get("collect")
+        if not isinstance(c, dict):
+            return None
+        try:
+            return int(c["frames_per_world"]) * len(c["worlds"])
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    def state(self) -> DatasetState:
+        """Complete or resumable (see :class:`DatasetState`)."""
+        problems: list[str] = []
+        notes: list[str] = []
+        pending = self.meta.get("label_pending")
+        if pending is not None:
+            problems.append(
+                f"an interrupted `floorline label` (to {pending}) may have left labels of two settings: "
+                "run `floorline label` again to finish"
+            )
+        planned = self.planned_frames()
+        if planned is not None and len(self.frames) < planned:
+            problems.append(
+                f"an interrupted collection: {len(self.frames)} of {planned} frames; "
+                "continue it with `floorline collect ... --resume`"
+            )
+        if self.partial_tail_bytes:
+            notes.append(
+                f"frames.jsonl ends in a partial line ({self.partial_tail_bytes} bytes, an interrupted "
+                "append): that frame is not part of the dataset"
+            )
+        stored = self.stored_counts.get("frames") if self.stored_counts else None
+        if stored is not None and stored != len(self.frames):
+            notes.append(f"meta.json counts {stored} frames, frames.jsonl holds {len(self.frames)} (stale)")
+        temps = [
+            p
+            for folder in (self.path, *(self.path / d for d in _SUBDIRS))
+            if folder.is_dir()
+            for p in folder.glob(".*.tmp")
+        ]
+        if temps:
+            notes.append(f"{len(temps)} temporary file(s) of an interrupted write (e.g. {temps[0]})")
+        return DatasetState("resumable" if problems else "complete", tuple(problems), tuple(notes))
+
+    def check_trainable(self) -> None:
+        """Refuse labels of two settings (an interrupted relabel): training on them is silently wrong."""
+        if self.meta.get("label_pending") is not None:
+            raise InputError(
+                "labels are from an interrupted `floorline label` (two settings may be mixed); "
+                "run `floorline label` again first",
+                path=self.path / "meta.json",
+                field="label_pending",
+            )
 
     @classmethod
     def open(cls, path: str | Path) -> Dataset:
@@ -461,8 +555,9 @@ class Dataset:
         jsonl = path / "frames.jsonl"
         if not jsonl.is_file():
             raise InputError("frames.jsonl missing", path=jsonl)
-        rows, _ = _read_jsonl(jsonl)
+        rows, good = _read_jsonl(jsonl)
         ds = cls(path, meta, rig, rows)
+        ds.partial_tail_bytes = jsonl.stat().st_size - good
         ids = [f.id for f in ds.frames]
         if ids != list(range(len(ids))):
             raise InputError("frame ids must run 0, 1, 2, ... in order", path=jsonl)
@@ -510,6 +605,7 @@ class Dataset:
         p = self._file(frame_id, "label")
         m = self._read_png(p, cv2.IMREAD_UNCHANGED)
         self._check_mask(m, p)
+        self._check_values(m, p, _LABEL_VALUES, "0, 1 or 255")
         return m
 
     def gt(self, frame_id: int) -> np.ndarray | None:
@@ -519,6 +615,7 @@ class Dataset:
             return None
         m = self._read_png(p, cv2.IMREAD_UNCHANGED)
         self._check_mask(m, p)
+        self._check_values(m, p, _GT_VALUES, "0 or 1")
         return m
 
     def scan(self, frame_id: int) -> np.ndarray:
@@ -541,6 +638,13 @@ class Dataset:
                 f"image is {img.shape[1]}x{img.shape[0]} but the calibration says {w}x{h}", path=p
             )
 
+    @staticmethod
+    def _check_values(m: np.ndarray, p: Path, allowed: np.ndarray, words: str) -> None:
+        bad = ~allowed[m]  # a 256-entry lookup: one pass, no sort
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise InputError(f"pixel ({c}, {r}) has value {int(m[r, c])}; must be {words}", path=p)
+
     def _check_mask(self, m: np.ndarray, p: Path) -> None:
         if m.ndim != 2 or m.dtype != np.uint8:
             raise InputError(f"mask must be single-channel 8-bit, got shape {m.shape} {m.dtype}", path=p)
@@ -553,24 +657,54 @@ class Dataset:
 def relabel(dataset: Dataset | str | Path, config: Any, progress: bool = False) -> int:
     """Recompute every frame's weak label from its stored scan with ``config`` (a ``LabelConfig``).
 
-    Each label file is replaced atomically; ``meta.json``'s ``label`` settings are updated last, so an
-    interrupted relabel leaves a mix of old and new labels with the old settings recorded: run it again.
+    Atomic and resumable (issue 12): ``meta.json`` first records ``label_pending`` (the new settings);
+    the new labels are written to the hidden folder ``.labels.pending/`` (one atomic file each, so a
+    file there is complete), then moved over ``labels/`` one ``os.replace`` at a time, and only then
+    does ``meta.json`` name the new settings. Until that last write a reader sees ``label_pending``
+    (:meth:`Dataset.state` says "resumable", training refuses); running ``relabel`` again with the same
+    settings keeps the staged labels and finishes, with other settings it starts over.
     Returns the number of frames relabelled.
     """
+    import shutil
+
+    from floorline.io.outputs import writing
     from floorline.labeling import weak_label
 
     ds = dataset if isinstance(dataset, Dataset) else Dataset.open(dataset)
+    settings = label_settings(config)
+    stage = ds.path / LABEL_STAGING
+    meta = {k: v for k, v in ds.meta.items() if k != "counts"}
+    meta["counts"] = ds.meta["counts"]
+    with writing(stage):
+        if meta.get("label_pending") != settings and stage.exists():
+            shutil.rmtree(stage)  # staged labels of other settings
+        meta["label_pending"] = settings
+        _atomic_write_text(ds.path / "meta.json", json.dumps(meta, indent=2) + "\n")
+        stage.mkdir(exist_ok=True)
+        for p in stage.glob(".*.tmp"):
+            p.unlink()  # a kill during a staged write
     frames: Any = ds.frames
     if progress:
+        import sys
+
         from tqdm import tqdm
 
-        frames = tqdm(frames, desc="label", unit="frame", file=__import__("sys").stderr)
+        frames = tqdm(frames, desc="label", unit="frame", file=sys.stderr)
     for rec in frames:
+        staged = stage / f"{frame_stem(rec.id)}.png"
+        if staged.exists():
+            continue  # written by an interrupted run with these settings
         mask = weak_label(ds.scan(rec.id), ds.rig, config)
-        _atomic_write_bytes(ds._file(rec.id, "label"), _encode_png(np.asarray(mask, dtype=np.uint8)))
-    meta = dict(ds.meta)
-    meta["label"] = label_settings(config)
+        _atomic_write_bytes(staged, _encode_png(np.asarray(mask, dtype=np.uint8)))
+    with writing(ds.path / "labels"):
+        for rec in ds.frames:
+            staged = stage / f"{frame_stem(rec.id)}.png"
+            if staged.exists():  # absent when an interrupted commit moved it already
+                os.replace(staged, ds._file(rec.id, "label"))
+    meta["label"] = settings
+    del meta["label_pending"]
     _atomic_write_text(ds.path / "meta.json", json.dumps(meta, indent=2) + "\n")
+    shutil.rmtree(stage, ignore_errors=True)
     ds.meta = meta
     return len(ds.frames)
 

@@ -196,10 +196,18 @@ class RigConfig:
         path = Path(path)
         if not path.is_file():
             raise InputError("rig file not found", path=path)
+        from floorline.io.yamlerr import yaml_problem
+
         try:
             data = yaml.safe_load(path.read_text())
+        except UnicodeDecodeError as exc:
+            raise InputError("not a text file (binary data)", path=path) from exc
         except yaml.YAMLError as exc:
-            raise InputError(f"not valid YAML ({exc})", path=path) from exc
+            raise InputError(f"not valid YAML ({yaml_problem(exc)})", path=path) from exc
+        if data is None:
+            # An empty file was read as the default rig without a word (issue 12): a rig file is
+            # given to describe a robot, so an empty one is a mistake, not a request for defaults.
+            raise InputError("empty rig file (give camera, lidar and/or robot)", path=path)
         return cls.from_dict(data, source=path)
 
     def validate(self, source: str | Path = "<rig>") -> None:
@@ -208,7 +216,11 @@ class RigConfig:
             (c.width > 0 and c.height > 0, "camera.width", "image size must be positive"),
             (c.fx > 0 and c.fy > 0, "camera.fx", "focal lengths must be positive"),
             (c.height_m > 0, "camera.height_m", "the camera must be above the floor"),
-            (-math.pi / 2 < c.tilt_rad < math.pi / 2, "camera.tilt_deg", "tilt must lie in (-90°, 90°)"),
+            (
+                0.0 <= c.tilt_rad < math.pi / 2,
+                "camera.tilt_deg",
+                f"the camera must look down at the floor: tilt must lie in [0°, 90°), got {math.degrees(c.tilt_rad):g}°",
+            ),
             (c.rate_hz > 0, "camera.rate_hz", "must be positive"),
             (lid.height_m > 0, "lidar.height_m", "the lidar must be above the floor"),
             (lid.resolution_rad > 0, "lidar.resolution_deg", "must be positive"),

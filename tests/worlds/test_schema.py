@@ -209,7 +209,9 @@ def test_missing_mesh_and_texture_image(tmp_path):
     msg = _err(tmp_path, d)
     assert msg.startswith(f"{tmp_path / 'world.yaml'}: obstacles[3].file: mesh file not found")
     (tmp_path / "meshes").mkdir()
-    (tmp_path / "meshes" / "plant.obj").write_text("v -0.2 -0.2 0\nv 0.2 -0.2 0\nv 0 0.2 0.5\nf 1 2 3\n")
+    (tmp_path / "meshes" / "plant.obj").write_text(
+        "v -0.2 -0.2 0\nv 0.2 -0.2 0\nv 0 0.2 0\nv 0 0 0.5\nf 1 2 3\nf 1 2 4\nf 2 3 4\nf 3 1 4\n"
+    )
     Image.fromarray(np.zeros((8, 8, 3), np.uint8)).save(tmp_path / "floor.png")
     d["floor"]["texture"] = "floor.png"
     w = load_world(_write(tmp_path, d))

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
+
+from floorline.commands._options import FiniteFloat, check_modes
+from floorline.io.jsonsafe import dumps
 
 
 @click.group()
@@ -25,7 +27,7 @@ def planner(cycles: int, seed: int, as_json: bool) -> None:
 
     result = run_planner_benchmark(cycles=cycles, seed=seed)
     if as_json:
-        click.echo(json.dumps(result))
+        click.echo(dumps(result))
     else:
         click.echo(markdown_section(result, f"floorline bench planner --cycles {cycles} --seed {seed}"))
 
@@ -46,7 +48,7 @@ def planner(cycles: int, seed: int, as_json: bool) -> None:
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Processes.")
 @click.option(
     "--max-time",
-    type=click.FloatRange(min=1.0),
+    type=FiniteFloat(min=1.0),
     default=120.0,
     show_default=True,
     help="Time limit per episode (s).",
@@ -61,19 +63,19 @@ def planner(cycles: int, seed: int, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def navigation(episodes, seed, modes, model, workers, max_time, out_dir, as_json) -> None:
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
-    from floorline.bench.navigation import markdown_table, run_benchmark
-    from floorline.errors import InputError
+    from floorline.io.outputs import check_out_folder
     from floorline.navigation.perception import MODES
 
-    mode_list = [m.strip() for m in modes.split(",") if m.strip()]
-    bad = [m for m in mode_list if m not in MODES]
-    if bad or not mode_list:
-        raise InputError(f"unknown mode(s) {bad} (valid: {', '.join(MODES)})", field="--modes")
+    mode_list = check_modes(modes, MODES)  # lidar,,lidar counted lidar twice
+    if out_dir is not None:
+        check_out_folder(out_dir)  # before the benchmark, not after hours of it
+    from floorline.bench.navigation import markdown_table, run_benchmark
+
     result = run_benchmark(episodes, seed, mode_list, model=model, workers=workers, max_time_s=max_time,
                            out_dir=out_dir, progress=not as_json)  # fmt: skip
     if as_json:
         result.pop("rows", None)
-        click.echo(json.dumps(result))
+        click.echo(dumps(result))
     else:
         click.echo(markdown_table(result))
 
@@ -107,6 +109,6 @@ def segmentation(dataset_path, models, runs, frames, as_json) -> None:
         specs.append((name.strip(), (spec or name).strip()))
     result = run_segmentation_table(dataset_path, specs, runs=runs, max_frames=frames)
     if as_json:
-        click.echo(json.dumps(result))
+        click.echo(dumps(result))
     else:
         click.echo(markdown_table(result))

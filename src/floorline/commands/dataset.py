@@ -81,8 +81,13 @@ def collect(
         raise InputError("give WORLD files or --generate N, not both", field="--generate")
     if not worlds and generate is None:
         raise InputError("give WORLD files or --generate N", field="WORLD")
+    from floorline.io.outputs import check_out_folder
+
+    if frames_per_world < 1:
+        raise InputError(f"must be at least 1, got {frames_per_world}", field="--frames-per-world")
     rig = RigConfig.load(rig_path) if rig_path is not None else RigConfig()
     cfg = _label_config(project_at, max_gap)
+    check_out_folder(out)
     meta: dict = {}
     if worlds:
         from floorline.worlds.schema import load_world
@@ -162,25 +167,33 @@ def report(dataset_path: Path, out: Path | None, n_sheet: int, as_json: bool) ->
     """Weak labels against ground truth: IoU, boundary error, ignored fraction, and a contact sheet."""
     from floorline.bench.label_report import contact_sheet, dataset_label_report
     from floorline.dataset import Dataset
+    from floorline.io.jsonsafe import dumps
+    from floorline.io.outputs import atomic_write_text, check_out_folder, writing
 
-    ds = Dataset.open(dataset_path)
-    if len(ds) == 0:
-        raise InputError("dataset has no frames", path=dataset_path / "frames.jsonl")
     if n_sheet < 1:
         raise InputError(f"must be at least 1, got {n_sheet}", field="--frames")
+    ds = Dataset.open(dataset_path)
+    state = ds.state()
+    # What an interrupted writer left comes first, whatever else the report finds (issue 12).
+    click.echo(f"floorline: {dataset_path}: {state.line()}", err=True)
+    if len(ds) == 0:
+        raise InputError("dataset has no frames", path=dataset_path / "frames.jsonl")
     out = out if out is not None else dataset_path / "report"
-    out.mkdir(parents=True, exist_ok=True)
+    check_out_folder(out)
     rep = dataset_label_report(ds, progress=True)
-    sheet = contact_sheet(ds, out / "contact_sheet.png", n_frames=n_sheet)
+    rep["state"] = {"state": state.state, "problems": list(state.problems), "notes": list(state.notes)}
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
+        sheet = contact_sheet(ds, out / "contact_sheet.png", n_frames=n_sheet)
     rep["contact_sheet"] = str(sheet)
-    (out / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
+    atomic_write_text(out / "report.json", dumps(rep, indent=2) + "\n")
     if as_json:
-        click.echo(json.dumps(rep))
+        click.echo(dumps(rep))
     else:
         b = rep["boundary_px"]
         miou = rep["label_miou"]
         click.echo(
-            f"{dataset_path}: {rep['frames']} frames, label meanIoU "
+            f"{dataset_path}: {state.state}, {rep['frames']} frames, label meanIoU "
             f"{'n/a' if miou is None else f'{miou:.4f}'}, boundary median {b['median']} px / p95 {b['p95']} px, "
             f"ignored {rep['ignored_fraction']:.3f}; contact sheet {sheet}"
         )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -60,10 +59,17 @@ def error_map(height_m, tilt_deg, rig_path, bin_m, max_m, out_dir, as_json) -> N
     if not (bin_m > 0 and max_m > 0):
         raise InputError("--bin-m and --max-distance must be positive", field="--bin-m")
 
+    if not (math.isfinite(bin_m) and math.isfinite(max_m)):
+        raise InputError("--bin-m and --max-distance must be finite", field="--bin-m")
+    from floorline.io.jsonsafe import dumps
+    from floorline.io.outputs import atomic_write_text, check_out_folder, writing
+
+    check_out_folder(out_dir)
     result = compute_error_map(rig.camera.model(), h, tilt, forward, bin_m, max_m)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    save_map_png(result, out_dir / "error_map.png")
-    save_curve_png(result, out_dir / "error_curve.png")
+    with writing(out_dir):
+        out_dir.mkdir(parents=True, exist_ok=True)
+        save_map_png(result, out_dir / "error_map.png")
+        save_curve_png(result, out_dir / "error_curve.png")
     summary = {
         "height_m": h,
         "tilt_deg": math.degrees(tilt),
@@ -74,9 +80,9 @@ def error_map(height_m, tilt_deg, rig_path, bin_m, max_m, out_dir, as_json) -> N
         "curve": [[round(d, 4), e] for d, e in result.curve],
         "files": {"map": str(out_dir / "error_map.png"), "curve": str(out_dir / "error_curve.png")},
     }
-    (out_dir / "error_map.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out_dir / "error_map.json", dumps(summary, indent=2))
     if as_json:
-        click.echo(json.dumps(summary))
+        click.echo(dumps(summary))
     else:
         click.echo(
             f"1-pixel error within 4 m: {100 * result.mean_error_within_4m:.2f} cm (paper: < 5 cm); "

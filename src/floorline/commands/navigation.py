@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import click
 
+from floorline.commands._options import FiniteFloat
 from floorline.navigation.perception import MODES
 
 
@@ -30,15 +30,17 @@ from floorline.navigation.perception import MODES
 @click.option(
     "--max-time",
     "max_time",
-    type=click.FloatRange(min=1.0),
+    type=FiniteFloat(min=1.0),
     default=120.0,
     show_default=True,
     help="Time limit (s).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of sensor and pose noise.")
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of sensor and pose noise."
+)
 @click.option(
     "--pose-noise",
-    type=float,
+    type=FiniteFloat(min=0.0),
     nargs=3,
     default=(0.0, 0.0, 0.0),
     show_default=True,
@@ -78,6 +80,14 @@ def navigate(
     as_json,
 ) -> None:
     """Drive the robot from the world's start to its goal with the chosen perception."""
+    from floorline.io.jsonsafe import dumps
+    from floorline.io.outputs import check_out_file, check_out_folder
+
+    # Checked before the episode: a run must never be lost at the end to an unwritable --out.
+    if out_dir is not None:
+        check_out_folder(out_dir)
+    if rerun_path is not None:
+        check_out_file(rerun_path, "--rerun", force=True)
     from floorline.navigation.episode import outcome_line, run_episode
 
     summary, paths = run_episode(
@@ -95,7 +105,7 @@ def navigate(
         progress=not as_json,
     )
     if as_json:
-        click.echo(json.dumps(summary))
+        click.echo(dumps(summary))
         return
     click.echo(outcome_line(summary))
     for e in summary.get("events", [])[:10]:

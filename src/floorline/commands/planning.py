@@ -6,11 +6,12 @@ same column scan and occupancy map as the product), so what is measured is the p
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 import numpy as np
+
+from floorline.commands._options import FiniteFloat
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:
@@ -30,7 +31,7 @@ def _stats(values: list[float]) -> dict[str, float | None]:
     help="rig.yaml (default rig if absent).",
 )
 @click.option(
-    "--max-time", type=click.FloatRange(min=1.0), default=120.0, show_default=True, help="Time limit (s)."
+    "--max-time", type=FiniteFloat(min=1.0), default=120.0, show_default=True, help="Time limit (s)."
 )
 @click.option(
     "--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Folder for the figures."
@@ -38,6 +39,11 @@ def _stats(values: list[float]) -> dict[str, float | None]:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
     """Plan WORLD's route: A* + spline reference, then local plans with oracle perception."""
+    from floorline.io.jsonsafe import dumps
+    from floorline.io.outputs import atomic_write_text, check_out_folder, writing
+
+    if out_dir is not None:
+        check_out_folder(out_dir)  # before the run, not after it
     from floorline.navigation.episode import load_inputs
     from floorline.navigation.navigator import Navigator, NavigatorConfig
     from floorline.navigation.perception import make_perception
@@ -92,7 +98,8 @@ def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
         )
 
         out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
+        with writing(out_dir):
+            out_dir.mkdir(parents=True, exist_ok=True)
         plot_global_reference(
             out_dir / "global_reference.png", world, gp.astar_xy, gp.smoothed_xy, reference0.xy, nav.grid
         )
@@ -116,9 +123,9 @@ def plan(world_path, rig_path, max_time, out_dir, as_json) -> None:
             result,
             title=f"{world.name}: oracle perception, local plans executed",
         )
-        (out_dir / "plan.json").write_text(json.dumps(out, indent=2))
+        atomic_write_text(out_dir / "plan.json", dumps(out, indent=2))
     if as_json:
-        click.echo(json.dumps(out))
+        click.echo(dumps(out))
     else:
         sm = out["stage_ms"]
         click.echo(

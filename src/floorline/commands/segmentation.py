@@ -116,6 +116,15 @@ def train(
     resolve_device(config.device)
     if not dataset.is_dir():
         raise InputError("dataset folder not found", path=dataset)
+    from floorline.dataset import Dataset
+    from floorline.io.outputs import check_out_folder
+
+    ds = Dataset.open(dataset)
+    ds.check_trainable()  # labels of two settings after an interrupted relabel: refused
+    state = ds.state()
+    if state.state != "complete" or state.notes:
+        click.echo(f"floorline: warning: {dataset}: {state.line()}", err=True)
+    check_out_folder(out)
     if resume:
         # only what the user typed is checked against the stored run; defaults are not a change
         ctx = click.get_current_context()
@@ -214,9 +223,11 @@ def evaluate(
 @click.option(
     "--input-size", default="640x480", show_default=True, help="Camera frame size WxH of the graph."
 )
+@click.option("--force", is_flag=True, help="Overwrite an existing --out file.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def export(model: str, out: Path, input_size: str, as_json: bool) -> None:
+def export(model: str, out: Path, input_size: str, force: bool, as_json: bool) -> None:
     """Export MODEL (a run folder, .pt or init:ARCH[@W]) to ONNX and check it against torch."""
+    from floorline.io.outputs import check_out_file, writing
     from floorline.segmentation.errors import ExportError
     from floorline.segmentation.export import export_onnx
     from floorline.segmentation.train import parse_size
@@ -226,6 +237,7 @@ def export(model: str, out: Path, input_size: str, as_json: bool) -> None:
         raise InputError(f"export needs a torch model (run folder, .pt or init:ARCH[@W]), got {model!r}")
     if out.suffix.lower() != ".onnx":
         raise InputError("the output file must end in .onnx", path=out, field="--out")
+    check_out_file(out, force=force)  # as the bag commands: an existing file needs --force
     if model.startswith("init:"):
         from floorline.segmentation.models import create_model
         from floorline.segmentation.runtime import parse_init_spec
@@ -237,7 +249,8 @@ def export(model: str, out: Path, input_size: str, as_json: bool) -> None:
 
         net = load_model(model)
     try:
-        diff = export_onnx(net, out, input_size=size)
+        with writing(out):
+            diff = export_onnx(net, out, input_size=size)
     except ExportError as exc:
         click.echo(f"floorline: export failed: {exc}", err=True)
         sys.exit(1)
@@ -274,6 +287,18 @@ def _collect_images(inputs: tuple[Path, ...]) -> list[Path]:
         else:
             raise InputError("no such image or folder", path=p)
     return files
+
+
+def _write_png(path: Path, img: np.ndarray) -> None:
+    """``cv2.imwrite`` returns False on a failed write instead of raising: make that one clear line."""
+    import cv2
+
+    from floorline.io.outputs import atomic_write_bytes
+
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:  # pragma: no cover - uint8 masks and overlays always encode
+        raise InputError("could not encode PNG", path=path)
+    atomic_write_bytes(path, buf.tobytes(), fsync=False)
 
 
 def _read_rgb(path: Path) -> np.ndarray:
@@ -324,16 +349,32 @@ def segment(
     import cv2
     from tqdm import tqdm
 
+    from floorline.io.outputs import check_out_folder, writing
+
     if repeat < 1:
         raise InputError(f"must be ≥ 1, got {repeat}", field="--repeat")
     files = _collect_images(inputs)
+    check_out_folder(out)
+    if len(files) == 1:
+        _read_rgb(files[0])  # one unreadable image given by name: exit 2 before the model loads
     segmenter = _load(model, backend, threads)
-    out.mkdir(parents=True, exist_ok=True)
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
     times_ms: list[float] = []
     used: set[str] = set()
-    segmenter.predict(_read_rgb(files[0]))  # warm-up: first-call allocations are not a frame's cost
+    skipped: list[Path] = []
+    warmed = False
     for path in tqdm(files, desc="segment", unit="frame", file=sys.stderr, leave=False):
-        rgb = _read_rgb(path)
+        try:
+            rgb = _read_rgb(path)
+        except InputError as exc:
+            # One bad file (a zero-byte PNG) must not abort a folder: skip it, go on, fail at the end.
+            tqdm.write(f"floorline: warning: skipped {exc}", file=sys.stderr)
+            skipped.append(path)
+            continue
+        if not warmed:
+            segmenter.predict(rgb)  # warm-up: first-call allocations are not a frame's cost
+            warmed = True
         for _ in range(repeat):
             t0 = time.perf_counter()
             mask = segmenter.predict(rgb)
@@ -344,10 +385,13 @@ def segment(
             stem = f"{path.stem}_{k}"
             k += 1
         used.add(stem)
-        cv2.imwrite(str(out / f"{stem}_mask.png"), mask.astype(np.uint8))
-        cv2.imwrite(str(out / f"{stem}_overlay.png"), cv2.cvtColor(overlay(rgb, mask), cv2.COLOR_RGB2BGR))
+        _write_png(out / f"{stem}_mask.png", mask.astype(np.uint8))
+        _write_png(out / f"{stem}_overlay.png", cv2.cvtColor(overlay(rgb, mask), cv2.COLOR_RGB2BGR))
+    if not times_ms:
+        raise InputError(f"none of the {len(files)} images could be read", path=inputs[0])
     result = {
-        "frames": len(files),
+        "frames": len(files) - len(skipped),
+        "skipped": [str(p) for p in skipped],
         "backend": segmenter.backend,
         "ms_per_frame": {"median": float(np.median(times_ms)), "p95": float(np.percentile(times_ms, 95))},
         "timings": len(times_ms),
@@ -359,6 +403,9 @@ def segment(
         _echo_json(result)
     else:
         click.echo(
-            f"{len(files)} frames -> {out} ({segmenter.name}, {segmenter.backend}): "
+            f"{result['frames']} frames -> {out} ({segmenter.name}, {segmenter.backend}): "
             f"{result['ms_per_frame']['median']:.1f} ms median, {result['ms_per_frame']['p95']:.1f} ms p95 per frame"
         )
+    if skipped:
+        click.echo(f"floorline: error: {len(skipped)} of {len(files)} images skipped (unreadable)", err=True)
+        sys.exit(2)

@@ -30,14 +30,18 @@ def world() -> None:
 @click.option(
     "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="world.yaml to write."
 )
+@click.option("--force", is_flag=True, help="Overwrite an existing --out file.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
-def generate(style: str, seed: int, split: str, out: Path, as_json: bool) -> None:
+def generate(style: str, seed: int, split: str, out: Path, force: bool, as_json: bool) -> None:
     """Generate a procedural world and save it (meshes are written beside it)."""
+    from floorline.io.outputs import check_out_file, writing
     from floorline.worlds.generator import generate_world
     from floorline.worlds.schema import save_world
 
+    check_out_file(out, force=force)  # as the bag commands: an existing world needs --force
     w = generate_world(style, seed, split)
-    save_world(w, out)
+    with writing(out):
+        save_world(w, out)
     summary = {
         "world": str(out),
         "name": w.name,
@@ -62,9 +66,12 @@ def generate(style: str, seed: int, split: str, out: Path, as_json: bool) -> Non
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="PNG to write.")
 def show(world_file: Path, out: Path) -> None:
     """Draw a top view of WORLD (walls, obstacles, start, goal, scale bar) to a PNG."""
+    from floorline.io.outputs import check_out_file, writing
     from floorline.worlds.schema import load_world
     from floorline.worlds.topview import render_topview
 
     w = load_world(world_file)
-    render_topview(w, out)
+    check_out_file(out, force=True)
+    with writing(out):
+        render_topview(w, out)
     click.echo(f"wrote {out}", err=True)

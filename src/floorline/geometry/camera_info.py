@@ -57,10 +57,14 @@ def read_camera_info(path: str | Path) -> PinholeCamera:
     path = Path(path)
     if not path.is_file():
         raise CalibrationError("camera calibration file not found", path=path)
+    from floorline.io.yamlerr import yaml_problem
+
     try:
         data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise CalibrationError(f"not valid YAML ({exc})", path=path) from exc
+    except UnicodeDecodeError as exc:
+        raise CalibrationError("not a text file (binary data)", path=path) from exc
+    except yaml.YAMLError as exc:
+        raise CalibrationError(f"not valid YAML ({yaml_problem(exc)})", path=path) from exc
     return camera_from_info_dict(data, source=path)
 
 

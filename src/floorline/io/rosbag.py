@@ -169,6 +169,55 @@ def _stamp_s(msg: Any, fallback_ns: int) -> float:
     return fallback_ns * 1e-9
 
 
+class _Rosbag2Dir(type(Path())):  # type: ignore[misc]
+    """A rosbag2 folder path whose suffix reads empty.
+
+    ``AnyReader`` decides ROS 1 versus ROS 2 by the suffix alone (``.bag`` means ROS 1), so a rosbag2
+    folder named ``run.bag`` was opened as a ROS 1 file and failed (issue 12).
+    """
+
+    @property
+    def suffix(self) -> str:
+        return ""
+
+
+def reader_paths(bag: Path) -> list[Path]:
+    """The paths to give ``AnyReader`` for ``bag``: a rosbag2 folder, a ROS 1 file, or a folder of ROS 1 files.
+
+    Raises:
+        BagError: a folder that holds neither ``metadata.yaml`` nor ``.bag`` files (a rosbag2 whose
+            writing was interrupted has MCAP/db3 files but no ``metadata.yaml``), or a
+            ``metadata.yaml`` that is not valid YAML.
+    """
+    if not bag.is_dir():
+        return [bag]
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        import yaml
+
+        from floorline.io.yamlerr import yaml_problem
+
+        try:
+            data = yaml.safe_load(meta.read_text())
+        except UnicodeDecodeError as exc:
+            raise BagError("not a text file", path=meta) from exc
+        except yaml.YAMLError as exc:
+            raise BagError(f"not valid YAML ({yaml_problem(exc)})", path=meta) from exc
+        if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
+            raise BagError("not rosbag2 metadata (no rosbag2_bagfile_information)", path=meta)
+        return [_Rosbag2Dir(bag)]
+    ros1 = sorted(bag.glob("*.bag"))
+    if ros1:
+        return ros1
+    stored = sorted(p.name for p in bag.iterdir() if p.suffix in (".mcap", ".db3"))
+    if stored:
+        raise BagError(
+            f"rosbag2 folder without metadata.yaml (its writing was interrupted?); it holds {', '.join(stored[:3])}",
+            path=bag,
+        )
+    raise BagError("folder holds no metadata.yaml (rosbag2) and no .bag files (ROS 1)", path=bag)
+
+
 # ----------------------------------------------------------------------------------------------
 # import
 # ----------------------------------------------------------------------------------------------
@@ -226,8 +275,11 @@ def import_bag(
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         # Checked before the bag is read: reading all scans of a long bag first would waste minutes.
         raise InputError("output dataset exists and is not empty; choose a new folder", path=out)
+    from floorline.io.outputs import check_out_folder, staged_folder
+
+    check_out_folder(out)
     typestore = typestore_for(distro)
-    paths = sorted(bag.glob("*.bag")) if bag.is_dir() and not (bag / "metadata.yaml").exists() else [bag]
+    paths = reader_paths(bag)
     try:
         reader = AnyReader(paths, default_typestore=typestore)
         reader.open()
@@ -302,7 +354,9 @@ def import_bag(
             },
         }
         total = sum(c.msgcount for c in img_conns)
-        with DatasetWriter(out, out_rig, meta) as writer:
+        # The dataset is built under a hidden name and renamed into place at the end: a failed or
+        # killed import leaves no half dataset at ``out`` that would refuse the retry (issue 12).
+        with staged_folder(out) as stage, DatasetWriter(stage, out_rig, meta) as writer:
             for conn, ts, raw in tqdm(
                 reader.messages(connections=img_conns),
                 total=total,
@@ -678,13 +732,26 @@ def export_run_bag(run: str | Path, out: str | Path, distro: str = "humble", pro
 
 
 def export_bag(source: str | Path, out: str | Path, distro: str = "humble", progress: bool = True) -> int:
-    """Export a dataset folder or a navigation run folder (see the two functions above)."""
+    """Export a dataset folder or a navigation run folder (see the two functions above).
+
+    The bag is written under a hidden name beside ``out`` and renamed into place once its
+    ``metadata.yaml`` is written: a killed export leaves no metadata-less bag at ``out`` (issue 12).
+    """
+    from floorline.io.outputs import check_out_folder, staged_folder
+
     source = Path(source)
+    out = Path(out)
+    if out.exists():
+        raise InputError("output bag exists already; choose a new path", path=out)
     if (source / "frames.jsonl").is_file():
-        return export_dataset_bag(source, out, distro, progress)
-    if (source / "run.npz").is_file():
-        return export_run_bag(source, out, distro, progress)
-    raise InputError("neither a dataset (frames.jsonl) nor a navigation run (run.npz)", path=source)
+        fn = export_dataset_bag
+    elif (source / "run.npz").is_file():
+        fn = export_run_bag
+    else:
+        raise InputError("neither a dataset (frames.jsonl) nor a navigation run (run.npz)", path=source)
+    check_out_folder(out)
+    with staged_folder(out, create=False) as stage:
+        return fn(source, stage, distro, progress)
 
 
 def bag_summary(bag: str | Path) -> dict[str, int]:
@@ -692,8 +759,9 @@ def bag_summary(bag: str | Path) -> dict[str, int]:
     from rosbags.highlevel import AnyReader
 
     bag = Path(bag)
+    paths = reader_paths(bag)
     try:
-        with AnyReader([bag]) as reader:
+        with AnyReader(paths) as reader:
             counts: dict[str, int] = {}
             for c in reader.connections:
                 counts[c.topic] = counts.get(c.topic, 0) + c.msgcount

@@ -46,6 +46,26 @@ if TYPE_CHECKING:
     from floorline.worlds.schema import World
 
 DEFAULT_FINE_RESOLUTION = 0.05
+#: Most cells a prior map rasterised from walls may have: 16 M cells is a 200 m × 200 m floor at
+#: 0.05 m. The distance transforms over the raster take ~40 bytes a cell at their peak, so this keeps
+#: a map under ~1 GB; a 500 m × 500 m world (100 M cells) passed 6 GB and hung there (issue 12).
+MAX_PRIOR_CELLS = 16_000_000
+
+
+def check_prior_size(
+    bounds: tuple[float, float, float, float], resolution: float, source: object | None = None
+) -> None:
+    """Refuse, before anything is allocated, a floor whose raster would exceed :data:`MAX_PRIOR_CELLS`."""
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+    nx = math.ceil((x1 - x0) / resolution - 1e-9)
+    ny = math.ceil((y1 - y0) / resolution - 1e-9)
+    if nx * ny > MAX_PRIOR_CELLS:
+        raise MappingInputError(
+            f"floor of {x1 - x0:g} m x {y1 - y0:g} m is {nx * ny / 1e6:.0f} M cells at {resolution} m; "
+            f"the prior map holds at most {MAX_PRIOR_CELLS / 1e6:.0f} M (e.g. 200 m x 200 m at 0.05 m)",
+            path=source,
+            field="walls",
+        )
 DEFAULT_ROBOT_RADIUS = 0.2
 #: Extra clearance (m) a node representative tries to keep beyond the robot radius.
 COMFORT_M = 0.3
@@ -274,6 +294,7 @@ class PriorMap:
         x0, y0, x1, y1 = (float(v) for v in bounds)
         if not (x1 > x0 and y1 > y0):
             raise MappingInputError(f"empty floor bounds {bounds}", field="bounds")
+        check_prior_size(bounds, resolution)
         nx = math.ceil((x1 - x0) / resolution - 1e-9)
         ny = math.ceil((y1 - y0) / resolution - 1e-9)
         occ = np.zeros((ny, nx), dtype=bool)
@@ -318,6 +339,7 @@ class PriorMap:
             raise MappingInputError(
                 "the world has neither walls nor a prior map", path=world.source, field="walls"
             )
+        check_prior_size(world.bounds(), resolution, world.source)
         return cls.from_walls(segs, thick, world.bounds(), resolution)
 
     # --- access ------------------------------------------------------------------------------

@@ -63,6 +63,14 @@ def _check_size(input_size: Any) -> tuple[int, int]:
         ) from None
     if w < 8 or h < 8:
         raise SegmentationInputError(f"image size {w}x{h} is too small", field="input_size")
+    from floorline.segmentation.train import MAX_SIZE_PIXELS, MAX_SIZE_SIDE
+
+    if max(w, h) > MAX_SIZE_SIDE or w * h > MAX_SIZE_PIXELS:
+        # Checked before the example frame is allocated (100000x100000 asked for 30 GB).
+        raise SegmentationInputError(
+            f"image size {w}x{h} is too large (at most {MAX_SIZE_SIDE} px a side, {MAX_SIZE_PIXELS} px in all)",
+            field="input_size",
+        )
     return w, h
 
 

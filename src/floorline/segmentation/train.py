@@ -80,6 +80,7 @@ class TrainConfig:
             raise InputError(
                 f"unknown model {self.model!r}; valid names: {', '.join(MODEL_NAMES)}", field="model"
             )
+        check_train_size(self.model, self.input_size)
         if self.epochs < 1:
             raise InputError(f"must be ≥ 1, got {self.epochs}", field="epochs")
         if self.batch_size < 1:
@@ -114,15 +115,40 @@ class TrainConfig:
         return cls(**d)
 
 
+#: Largest side and area (pixels) of a working or export size: 4096×4096 float frames already take
+#: 200 MB per activation map; 100000×100000 asked for 30 GB before anything was checked (issue 12).
+MAX_SIZE_SIDE = 8192
+MAX_SIZE_PIXELS = 4096 * 4096
+#: Smallest side (pixels) of a training working size: every network here downsamples 16-32×
+#: (Fast-SCNN-style and FCN-32s by 32, SegNet by 32, U-Net by 16), so a side under 32 px leaves a
+#: deepest feature map of one pixel or less and nothing to learn (``train --input-size 7x7``).
+MIN_TRAIN_SIDE = 32
+
+
 def parse_size(text: str) -> tuple[int, int]:
-    """``"320x240"`` -> (320, 240); an ``InputError`` naming the value otherwise."""
+    """``"320x240"`` -> (320, 240); an ``InputError`` naming the value otherwise (also above the bounds)."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise InputError(f"expected WIDTHxHEIGHT like 320x240, got {text!r}", field="input-size") from None
+        raise InputError(f"expected WIDTHxHEIGHT like 320x240, got {text!r}", field="--input-size") from None
     if w <= 0 or h <= 0:
-        raise InputError(f"width and height must be positive, got {text!r}", field="input-size")
+        raise InputError(f"width and height must be positive, got {text!r}", field="--input-size")
+    if max(w, h) > MAX_SIZE_SIDE or w * h > MAX_SIZE_PIXELS:
+        raise InputError(
+            f"{text!r} is too large (at most {MAX_SIZE_SIDE} px a side and {MAX_SIZE_PIXELS} px in all)",
+            field="--input-size",
+        )
     return w, h
+
+
+def check_train_size(model: str, size: tuple[int, int] | None) -> None:
+    """Refuse a working size too small for ``model`` to learn anything (see :data:`MIN_TRAIN_SIDE`)."""
+    if size is not None and min(size) < MIN_TRAIN_SIDE:
+        raise InputError(
+            f"{size[0]}x{size[1]} is too small for {model}, which downsamples its input up to 32x: "
+            f"each side must be at least {MIN_TRAIN_SIDE} px",
+            field="--input-size",
+        )
 
 
 # --- distributed helpers -----------------------------------------------------------------------

@@ -459,7 +459,23 @@ def _mesh_vertices_cached(path: str, mtime: float) -> np.ndarray:
         arr = _stl_vertices(p)
     if len(arr) == 0:
         raise WorldError("mesh has no vertices", path=path)
+    _check_solid(arr, path)
     return arr
+
+
+def _check_solid(verts: np.ndarray, path: str) -> None:
+    """MuJoCo compiles a mesh into its convex hull and inertia: it needs a solid, i.e. at least four
+    vertices that are not coplanar (a 3-vertex OBJ passed here and then failed MuJoCo's compile)."""
+    if not np.all(np.isfinite(verts)):
+        raise WorldError("mesh has non-finite vertex coordinates", path=path)
+    pts = np.unique(verts, axis=0)
+    if len(pts) < 4:
+        raise WorldError(f"mesh has {len(pts)} distinct vertices; a solid needs at least 4", path=path)
+    centred = pts - pts.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    # Relative flatness: the thinnest extent against the largest (1e-6 of a 1 m mesh is 1 µm).
+    if sv[2] <= 1e-6 * max(sv[0], 1e-12):
+        raise WorldError("mesh vertices are coplanar (flat); MuJoCo needs a solid with volume", path=path)
 
 
 def _stl_vertices(p: Path) -> np.ndarray:
@@ -482,6 +498,8 @@ def mesh_vertices(path: str | Path) -> np.ndarray:
     p = Path(path)
     try:
         return _mesh_vertices_cached(str(p), p.stat().st_mtime)
+    except WorldError:
+        raise
     except OSError as exc:
         raise WorldError(f"cannot read mesh ({exc.strerror})", path=p) from exc
     except (ValueError, IndexError) as exc:
@@ -875,6 +893,15 @@ def validate_world(
         why = placement_problem(world, xy, robot_radius)
         if why is not None:
             raise WorldError(why, path=source, field=key)
+    d = math.hypot(world.goal[0] - world.start[0], world.goal[1] - world.start[1])
+    if d < robot_radius:
+        # Else the planner said only "xy: need at least two distinct waypoints" (issue 12).
+        raise WorldError(
+            f"the goal {list(world.goal)} is {d:.3g} m from the start: it must be at least the robot "
+            f"radius ({robot_radius} m) away",
+            path=source,
+            field="goal",
+        )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -885,11 +912,14 @@ def load_world(path: str | Path, robot_radius: float = DEFAULT_ROBOT_RADIUS_M) -
     path = Path(path)
     if not path.is_file():
         raise WorldError("world file not found", path=path)
+    from floorline.io.yamlerr import yaml_problem
+
     try:
         data = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError as exc:
+        raise WorldError("not a text file (binary data, not world YAML)", path=path) from exc
     except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else "syntax error"
-        raise WorldError(f"not valid YAML ({first})", path=path) from exc
+        raise WorldError(f"not valid YAML ({yaml_problem(exc)})", path=path) from exc
     world = world_from_dict(data, source=path, base_dir=path.parent)
     validate_world(world, path, robot_radius)
     return world
