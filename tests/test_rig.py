@@ -102,7 +102,7 @@ def test_missing_and_invalid_rig_files(tmp_path):
     with pytest.raises(InputError, match="mapping"):
         RigConfig.load(p)
     p.write_text("")  # an empty rig file is a mistake, not a request for defaults (issue 12)
-    with pytest.raises(InputError, match="rig.yaml: empty rig file"):
+    with pytest.raises(InputError, match=r"rig\.yaml: empty rig file"):
         RigConfig.load(p)
     p.write_text("{}\n")  # an explicit empty mapping still means: all defaults
     assert RigConfig.load(p) == RigConfig()

@@ -52,6 +52,7 @@ class LazyGroup(click.Group):
         try:
             return super().invoke(ctx)
         except InputError as exc:
+            _close_progress_bars()
             click.echo(f"floorline: error: {one_line(str(exc))}", err=True)
             ctx.exit(2)
         except click.UsageError as exc:
@@ -62,15 +63,29 @@ class LazyGroup(click.Group):
         except OSError as exc:
             # The writer boundary: a read-only file system, a full disk, a folder where a file was
             # meant. One line naming the path, not a traceback (issue 12).
+            _close_progress_bars()
             where = f"{exc.filename}: " if exc.filename else ""
             why = exc.strerror or str(exc) or type(exc).__name__
             click.echo(f"floorline: error: {where}{one_line(why)}", err=True)
             ctx.exit(2)
         except (KeyboardInterrupt, click.Abort):
+            _close_progress_bars()
             # SIGINT: the conventional 128 + 2, as shells and most tools report it (click says
             # "Aborted!" and exits 1). Writers leave complete or resumable output behind.
             click.echo("floorline: interrupted", err=True)
             ctx.exit(130)
+
+
+def _close_progress_bars() -> None:
+    """Close live tqdm bars, so an error starts on its own line instead of after a half-drawn bar."""
+    tqdm_mod = sys.modules.get("tqdm")
+    if tqdm_mod is None:
+        return
+    for bar in list(getattr(tqdm_mod.tqdm, "_instances", ())):
+        try:
+            bar.close()
+        except Exception:  # noqa: BLE001 - a bar that cannot close must not hide the error itself
+            pass
 
 
 def one_line(text: str) -> str:

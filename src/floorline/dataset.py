@@ -587,7 +587,13 @@ class Dataset:
     def _read_png(self, p: Path, flags: int) -> np.ndarray:
         if not p.is_file():
             raise InputError("file missing", path=p)
-        img = cv2.imdecode(np.fromfile(p, dtype=np.uint8), flags)
+        data = np.fromfile(p, dtype=np.uint8)
+        if data.size == 0:
+            raise InputError("empty file (0 bytes), not a PNG image", path=p)
+        try:
+            img = cv2.imdecode(data, flags)
+        except cv2.error:
+            img = None
         if img is None:
             raise InputError("not a readable PNG image", path=p)
         return img

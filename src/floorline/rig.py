@@ -177,7 +177,10 @@ class RigConfig:
             w = _int(cam_d.get("width", base.width), source, "camera.width")
             h = _int(cam_d.get("height", base.height), source, "camera.height")
             m = PinholeCamera.from_fov(w, h, math.radians(_num(hfov, source, "camera.hfov_deg")))
-            base = replace(base, width=w, height=h, fx=m.fx, fy=m.fy, cx=m.cx, cy=m.cy)
+            # plain floats: numpy scalars from from_fov made rig.yaml unwritable (yaml.safe_dump refuses them)
+            base = replace(
+                base, width=w, height=h, fx=float(m.fx), fy=float(m.fy), cx=float(m.cx), cy=float(m.cy)
+            )
         camera = _build(CameraMount, base, cam_d, source, "camera")
         if "resolution_deg" in lid_d:
             lid_d["resolution_rad"] = math.radians(

@@ -174,8 +174,9 @@ def report(dataset_path: Path, out: Path | None, n_sheet: int, as_json: bool) ->
         raise InputError(f"must be at least 1, got {n_sheet}", field="--frames")
     ds = Dataset.open(dataset_path)
     state = ds.state()
-    # What an interrupted writer left comes first, whatever else the report finds (issue 12).
-    click.echo(f"floorline: {dataset_path}: {state.line()}", err=True)
+    if state.state != "complete" or state.notes:
+        # What an interrupted writer left comes first, whatever else the report finds (issue 12).
+        click.echo(f"floorline: warning: {dataset_path}: {state.line()}", err=True)
     if len(ds) == 0:
         raise InputError("dataset has no frames", path=dataset_path / "frames.jsonl")
     out = out if out is not None else dataset_path / "report"

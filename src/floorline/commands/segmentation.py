@@ -304,7 +304,13 @@ def _write_png(path: Path, img: np.ndarray) -> None:
 def _read_rgb(path: Path) -> np.ndarray:
     import cv2
 
-    img = cv2.imdecode(np.fromfile(path, dtype=np.uint8), cv2.IMREAD_COLOR)
+    data = np.fromfile(path, dtype=np.uint8)
+    if data.size == 0:
+        raise InputError("empty file (0 bytes), not an image", path=path)
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    except cv2.error:
+        img = None
     if img is None:
         raise InputError("not a readable image", path=path)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
