@@ -84,7 +84,7 @@ def _close_progress_bars() -> None:
     for bar in list(getattr(tqdm_mod.tqdm, "_instances", ())):
         try:
             bar.close()
-        except Exception:  # noqa: BLE001 - a bar that cannot close must not hide the error itself
+        except Exception:  # a bar that cannot close must not hide the error itself
             pass
 
 
