@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -253,3 +254,111 @@ def test_relabel_rewrites_labels_and_meta(tmp_path, rig):
         np.testing.assert_array_equal(ds.label(i), weak_label(ds.scan(i), rig, cfg))
     assert ds.meta["label"]["project_at"] == "lidar-height"
     assert not list(path.rglob("*.tmp"))
+
+
+# --- issue 12: interrupted writers ------------------------------------------------------------
+
+
+def _relabel_reference(tmp_path, rig, n):
+    from floorline.dataset import relabel
+    from floorline.labeling import LabelConfig
+
+    ref = tmp_path / "ref"
+    write(ref, rig, n)
+    relabel(ref, LabelConfig(max_gap=0))
+    return ref
+
+
+@pytest.mark.parametrize("stop_at", range(1, 12))
+def test_relabel_interrupted_at_every_replace_is_resumable(tmp_path, rig, monkeypatch, stop_at):
+    """Interrupt relabel at its k-th os.replace: the dataset says resumable (never a silent mix of two
+    settings), training refuses it, and rerunning gives exactly the uninterrupted labels."""
+    from floorline.dataset import relabel
+    from floorline.labeling import LabelConfig
+
+    n = 4
+    ref = _relabel_reference(tmp_path, rig, n)
+    path = tmp_path / "ds"
+    write(path, rig, n)
+    real = os.replace
+    calls = {"n": 0}
+
+    def stop(src, dst):
+        calls["n"] += 1
+        if calls["n"] == stop_at:
+            raise KeyboardInterrupt
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", stop)
+    try:
+        relabel(path, LabelConfig(max_gap=0))
+        finished = True
+    except KeyboardInterrupt:
+        finished = False
+    monkeypatch.setattr(os, "replace", real)
+    ds = Dataset.open(path)
+    if finished:  # fewer replaces than stop_at: ran to the end
+        assert ds.state().state == "complete"
+    elif stop_at == 1:  # before the journal entry in meta.json: nothing changed, still consistent
+        assert ds.state().state == "complete" and ds.meta["label"] == {"project_at": "contact"}
+        relabel(path, LabelConfig(max_gap=0))
+    else:
+        assert ds.state().state == "resumable" and "floorline label" in ds.state().line()
+        with pytest.raises(InputError, match="label_pending"):
+            ds.check_trainable()
+        relabel(path, LabelConfig(max_gap=0))
+    ds = Dataset.open(path)
+    assert ds.state().state == "complete" and "label_pending" not in ds.meta
+    for i in range(n):
+        assert np.array_equal(ds.label(i), Dataset.open(ref).label(i))
+    assert not (path / ".labels.pending").exists()
+
+
+def test_truncated_last_line_and_stale_counts_are_reported(tmp_path, rig):
+    path = tmp_path / "ds"
+    write(path, rig, 3)
+    jsonl = path / "frames.jsonl"
+    data = jsonl.read_bytes()
+    jsonl.write_bytes(data[:-20])  # a kill during the third line's append
+    ds = Dataset.open(path)
+    assert len(ds) == 2 and ds.meta["counts"]["frames"] == 2  # counts from the lines, not meta.json
+    line = ds.state().line()
+    assert "partial line" in line and "meta.json counts 3 frames, frames.jsonl holds 2" in line
+
+
+def test_interrupted_collection_is_resumable(tmp_path, rig):
+    path = tmp_path / "ds"
+    with DatasetWriter(path, rig, {"collect": {"frames_per_world": 3, "worlds": ["a", "b"]}}) as w:
+        for i in range(4):
+            w.add(make_frame(i, rig))
+    st = Dataset.open(path).state()
+    assert st.state == "resumable" and "4 of 6 frames" in st.line() and "--resume" in st.line()
+
+
+def test_label_pixel_value_names_the_file(tmp_path, rig):
+    import cv2
+
+    path = tmp_path / "ds"
+    write(path, rig, 1)
+    p = path / "labels" / "000000.png"
+    m = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    m[3, 5] = 7
+    cv2.imwrite(str(p), m)
+    with pytest.raises(InputError, match=r"000000\.png: pixel \(5, 3\) has value 7"):
+        Dataset.open(path).label(0)
+
+
+def test_new_dataset_appears_whole_or_not_at_all(tmp_path, rig, monkeypatch):
+    """A failure while the skeleton is written leaves no folder (a rerun is not refused)."""
+    import floorline.dataset as dsmod_
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(dsmod_.DatasetWriter, "_write_camera_yaml", boom)
+    with pytest.raises(KeyboardInterrupt):
+        DatasetWriter(tmp_path / "ds", rig)
+    assert not (tmp_path / "ds").exists() and list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    write(tmp_path / "ds", rig, 1)
+    assert len(Dataset.open(tmp_path / "ds")) == 1

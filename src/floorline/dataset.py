@@ -255,20 +255,36 @@ class DatasetWriter:
                         os.fsync(f.fileno())
             self._clean_temp_files()
         else:
-            from floorline.io.outputs import writing
-
-            with writing(self.path):
-                self.path.mkdir(parents=True, exist_ok=True)
             self._meta = meta
-        for sub in _SUBDIRS:
-            (self.path / sub).mkdir(exist_ok=True)
         if not existing:
-            _atomic_write_text(self.path / "rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False))
-            self._write_camera_yaml()
-        jsonl.touch(exist_ok=True)
-        self._write_meta()
+            # A new dataset's skeleton (folders, rig.yaml, camera.yaml, empty frames.jsonl, meta.json)
+            # is built under a hidden name and renamed into place: a kill before the rename leaves no
+            # folder at all, after it a valid 0-frame dataset that --resume continues (a kill between
+            # the first mkdir and meta.json used to leave a folder that neither a rerun nor --resume took).
+            from floorline.io.outputs import staged_folder
+
+            final = self.path
+            with staged_folder(final) as stage:
+                self.path = stage
+                try:
+                    self._write_skeleton(rig)
+                finally:
+                    self.path = final
+        else:
+            for sub in _SUBDIRS:
+                (self.path / sub).mkdir(exist_ok=True)
+            jsonl.touch(exist_ok=True)
+            self._write_meta()
         self._jsonl = open(jsonl, "ab")  # kept open for the writer's lifetime, closed in close()
         self._closed = False
+
+    def _write_skeleton(self, rig: RigConfig) -> None:
+        for sub in _SUBDIRS:
+            (self.path / sub).mkdir(exist_ok=True)
+        _atomic_write_text(self.path / "rig.yaml", yaml.safe_dump(rig.to_dict(), sort_keys=False))
+        self._write_camera_yaml()
+        (self.path / "frames.jsonl").touch(exist_ok=True)
+        self._write_meta()
 
     # -- properties --
     @property

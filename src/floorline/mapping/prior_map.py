@@ -66,6 +66,8 @@ def check_prior_size(
             path=source,
             field="walls",
         )
+
+
 DEFAULT_ROBOT_RADIUS = 0.2
 #: Extra clearance (m) a node representative tries to keep beyond the robot radius.
 COMFORT_M = 0.3
