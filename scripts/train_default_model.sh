@@ -8,9 +8,11 @@ WORK=${1:-data/default-model}
 FL=.venv/bin/floorline
 EPOCHS=${EPOCHS:-16}
 mkdir -p "$WORK"
-# 400 generated training worlds (train split: its own textures, colours and object kinds), 10 frames each;
+# 400 generated training worlds (train split: its own textures, colours and object kinds; office, home,
+# corridor and field in turn; per-world texture variants, texture roles swapped, distractors and floor
+# decals), 10 frames each;
 # many worlds with few frames each: every world draws its own texture tints, layouts and lighting
-[ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 400 --style mixed --seed 5000 --frames-per-world 10 \
+[ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 400 --style office,home,corridor,field --seed 5000 --frames-per-world 10 \
     --split train --out "$WORK/train"
 # 10 unseen test-split worlds for the model card's figures (never used for training or selection)
 [ -f "$WORK/test/frames.jsonl" ] || $FL collect --generate 10 --style mixed --seed 1000 --frames-per-world 20 \
