@@ -255,16 +255,69 @@ def generate_worlds(n: int, style: str, seed: int, split: str) -> list[tuple[Any
 
 @dataclass
 class CollectResult:
-    """What a collection run did: frames in the dataset, frames written now, wall seconds of the whole run."""
+    """What a collection run did: frames in the dataset, frames written now, wall seconds of the whole run.
+
+    ``failed`` lists the worlds whose task failed in a sharded run (``world``, ``index``, ``kind``,
+    ``reason``); the dataset then holds the worlds before the first failed one, and a run with
+    ``resume`` retries the failed worlds and reuses the finished shards.
+    """
 
     frames: int
     written: int
     seconds: float
     per_world: dict[str, int] = field(default_factory=dict)
+    failed: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def frames_per_s(self) -> float:
         return self.written / self.seconds if self.seconds > 0 else float("nan")
+
+
+def world_frames(
+    world: Any,
+    world_index: int,
+    rig: RigConfig,
+    *,
+    frames_per_world: int,
+    split: str,
+    seed: int,
+    label_config: Any,
+    wander: WanderConfig,
+    simulator_factory: Callable[..., Any],
+    skip: int = 0,
+) -> Iterator[Frame]:
+    """The frames of the ``world_index``-th world of a collection, from frame ``skip`` on.
+
+    The trajectory and the lidar noise depend only on ``(seed, world_index)``, so any process gives
+    the same frames. Frames before ``skip`` are replayed without rendering (their scans are still
+    taken, to keep the noise stream in step).
+    """
+    from floorline.labeling import ground_truth_mask, weak_label
+
+    rng = np.random.default_rng([seed, world_index])
+    sim = simulator_factory(world, rig, seed=sim_seed(seed, world_index))
+    try:
+        traj = iter(WanderTrajectory(sim, world, rig, rng, wander))
+        for k in range(frames_per_world):
+            planned = next(traj)
+            ranges = np.asarray(sim.scan(), dtype=np.float32)
+            if k < skip:
+                continue  # already written; the scan above keeps the noise stream in step
+            render = sim.render()
+            label = np.asarray(weak_label(ranges, rig, label_config), dtype=np.uint8)
+            gt = np.asarray(ground_truth_mask(render.floor), dtype=np.uint8)
+            yield Frame(
+                image=render.rgb,
+                label=label,
+                scan=ranges,
+                world=world.name,
+                pose=planned.pose,
+                stamp=planned.stamp,
+                split=split,
+                gt=gt,
+            )
+    finally:
+        sim.close()
 
 
 def collect(
@@ -282,6 +335,10 @@ def collect(
     meta: dict[str, Any] | None = None,
     simulator_factory: Callable[..., Any] | None = None,
     save_worlds: bool = False,
+    executor: Any = None,
+    workers: int = 1,
+    ray_address: str | None = None,
+    shared_disk: bool | None = None,
 ) -> CollectResult:
     """Drive each world's wander trajectory and write ``frames_per_world`` labelled frames per world.
 
@@ -295,13 +352,19 @@ def collect(
         label_config: ``LabelConfig`` of the weak labels (default settings when None).
         resume: continue an interrupted dataset (the same worlds, seed and settings are required).
         meta: extra ``meta.json`` entries (e.g. world seeds and sources).
-        simulator_factory: ``(world, rig, seed) -> Simulator``; the MuJoCo simulator by default.
+        simulator_factory: ``(world, rig, seed) -> Simulator``; the MuJoCo simulator by default (a
+            module-level function when the worlds run in other processes).
         save_worlds: also write each world as ``worlds/NAME.yaml`` in the dataset (for generated
             worlds, so that every frame can be replayed).
+        executor: None (or ``local`` with ``workers=1``) collects here, world after world; otherwise
+            ``local``/``ray`` or an ``Executor``: one task per world writes its own shard, and the
+            shards are merged in world order (:mod:`floorline.dataset_shards`) into the same dataset,
+            frame for frame, as the single-process run.
+        workers, ray_address: for an executor given by name.
+        shared_disk: whether the executor's workers see ``out``; None finds out per task, False makes
+            every task send its shard back to this process as an archive.
     """
-    from tqdm import tqdm
-
-    from floorline.labeling import LabelConfig, ground_truth_mask, weak_label
+    from floorline.labeling import LabelConfig
 
     if frames_per_world < 1:
         raise InputError(f"must be at least 1, got {frames_per_world}", field="--frames-per-world")
@@ -323,56 +386,102 @@ def collect(
         "collect": {"frames_per_world": frames_per_world, "split": split, "seed": seed, "worlds": names},
         "seeds": {**(meta or {}).get("seeds", {}), "collect": seed},
     }
-    writer = DatasetWriter(out, rig, full_meta, resume=resume)
+    here = executor is None or (executor == "local" and workers <= 1)
+    if here:
+        writer = DatasetWriter(out, rig, full_meta, resume=resume)
+    else:
+        from floorline.dataset_shards import ShardMergeWriter
+
+        writer = ShardMergeWriter(out, rig, full_meta, resume=resume)
     done = writer.next_id
     total = frames_per_world * len(worlds)
     if done > total:
         writer.close()
         raise InputError(f"dataset already holds {done} frames, more than this run's {total}", path=out)
+    if save_worlds:
+        from floorline.worlds.schema import save_world
+
+        try:
+            for w in worlds:
+                save_world(w, Path(out) / "worlds" / f"{w.name}.yaml")
+        except BaseException:
+            writer.close()
+            raise
+    plan = _Plan(
+        rig=rig,
+        frames_per_world=frames_per_world,
+        split=split,
+        seed=seed,
+        label_config=cfg,
+        wander=wcfg,
+        simulator_factory=simulator_factory,
+    )
+    if here:
+        return _collect_here(worlds, plan, writer, done, progress)
+    from floorline.dataset_shards import collect_sharded
+
+    return collect_sharded(
+        worlds,
+        plan,
+        writer,
+        done,
+        executor=executor,
+        workers=workers,
+        ray_address=ray_address,
+        shared_disk=shared_disk,
+        progress=progress,
+    )
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What every world of one collection shares (picklable: it travels with each world's task)."""
+
+    rig: RigConfig
+    frames_per_world: int
+    split: str
+    seed: int
+    label_config: Any
+    wander: WanderConfig
+    simulator_factory: Callable[..., Any]
+
+    def frames(self, world: Any, world_index: int, skip: int = 0) -> Iterator[Frame]:
+        return world_frames(
+            world,
+            world_index,
+            self.rig,
+            frames_per_world=self.frames_per_world,
+            split=self.split,
+            seed=self.seed,
+            label_config=self.label_config,
+            wander=self.wander,
+            simulator_factory=self.simulator_factory,
+            skip=skip,
+        )
+
+
+def _collect_here(
+    worlds: Sequence[Any], plan: _Plan, writer: DatasetWriter, done: int, progress: bool
+) -> CollectResult:
+    """The single-process collection: world after world, straight into the dataset."""
+    from tqdm import tqdm
+
+    fpw = plan.frames_per_world
+    total = fpw * len(worlds)
     written = 0
     t_start = time.perf_counter()
     per_world: dict[str, int] = {}
     bar = tqdm(total=total, initial=done, desc="collect", unit="frame", file=sys.stderr, disable=not progress)
     try:
-        if save_worlds:
-            from floorline.worlds.schema import save_world
-
-            for w in worlds:
-                save_world(w, Path(out) / "worlds" / f"{w.name}.yaml")
         for wi, world in enumerate(worlds):
-            first = wi * frames_per_world
-            per_world[world.name] = frames_per_world
-            if first + frames_per_world <= done:
+            first = wi * fpw
+            per_world[world.name] = fpw
+            if first + fpw <= done:
                 continue  # world complete in an earlier run
-            rng = np.random.default_rng([seed, wi])
-            sim = simulator_factory(world, rig, seed=sim_seed(seed, wi))
-            try:
-                traj = iter(WanderTrajectory(sim, world, rig, rng, wcfg))
-                for k in range(frames_per_world):
-                    fid = first + k
-                    planned = next(traj)
-                    ranges = np.asarray(sim.scan(), dtype=np.float32)
-                    if fid < done:
-                        continue  # already written; the scan above keeps the noise stream in step
-                    render = sim.render()
-                    label = np.asarray(weak_label(ranges, rig, cfg), dtype=np.uint8)
-                    gt = np.asarray(ground_truth_mask(render.floor), dtype=np.uint8)
-                    writer.add(
-                        Frame(
-                            image=render.rgb,
-                            label=label,
-                            scan=ranges,
-                            world=world.name,
-                            pose=planned.pose,
-                            stamp=planned.stamp,
-                            split=split,
-                            gt=gt,
-                        )
-                    )
-                    written += 1
-                    bar.update(1)
-            finally:
-                sim.close()
+            for frame in plan.frames(world, wi, skip=max(0, done - first)):
+                writer.add(frame)
+                written += 1
+                bar.update(1)
     finally:
         bar.close()
         writer.close()

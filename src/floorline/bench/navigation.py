@@ -6,7 +6,10 @@ success and collision rates, SPL (Anderson et al. 2018), path length over the sh
 path (successful episodes), minimum clearance (robot disc to the nearest surface; the minimum over
 episodes and the median), time to goal (successful episodes), perception and planning ms per frame.
 
-Episodes run in ``workers`` processes (spawned: each loads its own model and GL context). Failed
+Episodes run on an executor (``floorline.executors``): ``local`` with ``workers`` processes (spawned:
+each loads its own model and GL context) or ``ray``, one Ray task per episode. An episode whose task
+crashes or runs out of memory becomes a failed row with the reason in ``error``; with ``out_dir`` every
+row is logged as it finishes (``episodes.partial.jsonl``) and ``resume`` runs only the missing ones. Failed
 episodes of the camera modes can keep their report folders (``keep_failures``) with the frames that
 show what went wrong.
 """
@@ -16,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,6 +80,19 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     return row
 
 
+def failed_row(spec: EpisodeSpec, failure: Any) -> dict[str, Any]:
+    """The row of an episode whose task died (``failure``: a ``TaskFailure``): a failed episode with no
+    measurements, so the per-mode rates count it; the sweep adds the reason as ``error``."""
+    nan = float("nan")
+    return {
+        "success": False, "collision": False, "timeout": False, "time_s": 0.0, "path_length_m": 0.0,
+        "shortest_path_m": nan, "spl": 0.0, "min_clearance_m": nan, "frames": 0,
+        "perception_ms": {"median": None, "p95": None}, "planning_ms": {"median": None, "p95": None},
+        "replans": 0, "plan_statuses": {}, "index": spec.index, "world": f"{spec.style}-test-{spec.seed}",
+        "mode": spec.mode, "style": spec.style, "failure": failure.kind,
+    }  # fmt: skip
+
+
 def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per-mode figures from the episode rows."""
     out: dict[str, dict[str, Any]] = {}
@@ -106,28 +121,35 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
 
 def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None = "default", workers: int = 1,
-                  max_time_s: float = 120.0, out_dir: str | Path | None = None, progress: bool = True
+                  max_time_s: float = 120.0, out_dir: str | Path | None = None, progress: bool = True,
+                  executor: Any = "local", ray_address: str | None = None, resume: bool = False
                   ) -> dict[str, Any]:  # fmt: skip
-    """Run every (episode, mode) pair; write ``episodes.jsonl`` and ``summary.json`` under ``out_dir``."""
-    from tqdm import tqdm
+    """Run every (episode, mode) pair; write ``episodes.jsonl`` and ``summary.json`` under ``out_dir``.
+
+    ``executor`` is ``local``, ``ray`` or an ``Executor``; ``resume`` keeps the rows already logged in
+    ``out_dir`` (same seed, model and time limit) and runs the rest.
+    """
+    from floorline.executors.sweep import run_sweep
 
     failures = str(Path(out_dir) / "failures") if out_dir is not None else None
     specs = episode_specs(episodes, seed, modes, model, max_time_s, failures)
-    rows: list[dict[str, Any]] = []
-    bar = tqdm(total=len(specs), desc="episodes", unit="ep", disable=not progress)
-    if workers <= 1:
-        for spec in specs:
-            rows.append(run_spec(spec))
-            bar.update(1)
-    else:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(run_spec, s) for s in specs]
-            for f in as_completed(futures):
-                rows.append(f.result())
-                bar.update(1)
-    bar.close()
+    rows = run_sweep(
+        specs,
+        run_spec,
+        spec_key=lambda s: (s.mode, s.index),
+        row_key=lambda r: (r["mode"], r["index"]),
+        failed_row=failed_row,
+        executor=executor,
+        workers=workers,
+        ray_address=ray_address,
+        out_dir=out_dir,
+        log_name="episodes.partial.jsonl",
+        settings={"seed": seed, "model": model, "max_time_s": max_time_s},
+        resume=resume,
+        progress=progress,
+        desc="episodes",
+        unit="ep",
+    )
     rows.sort(key=lambda r: (modes.index(r["mode"]), r["index"]))
     result = {"episodes": episodes, "seed": seed, "modes": modes, "model": model, "per_mode": aggregate(rows)}
     if out_dir is not None:

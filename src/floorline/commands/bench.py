@@ -58,8 +58,24 @@ def planner(cycles: int, seed: int, as_json: bool) -> None:
     default=None,
     help="Folder: episodes.jsonl, summary.json, failures/.",
 )
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="local: --workers processes here; ray: one Ray task per episode (pip install 'floorline[ray]').",
+)
+@click.option(
+    "--ray-address",
+    default=None,
+    help="Ray cluster (auto, HOST:PORT, ray://HOST:10001); default: a local Ray instance of --workers CPUs.",
+)
+@click.option(
+    "--resume", is_flag=True, help="Keep the rows already in --out and run only the missing episodes."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def navigation(episodes, seed, modes, model, workers, max_time, out_dir, as_json) -> None:
+def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executor, ray_address, resume,
+               as_json) -> None:  # fmt: skip
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
     from floorline.bench.navigation import markdown_table, run_benchmark
     from floorline.errors import InputError
@@ -70,7 +86,8 @@ def navigation(episodes, seed, modes, model, workers, max_time, out_dir, as_json
     if bad or not mode_list:
         raise InputError(f"unknown mode(s) {bad} (valid: {', '.join(MODES)})", field="--modes")
     result = run_benchmark(episodes, seed, mode_list, model=model, workers=workers, max_time_s=max_time,
-                           out_dir=out_dir, progress=not as_json)  # fmt: skip
+                           out_dir=out_dir, progress=not as_json, executor=executor, ray_address=ray_address,
+                           resume=resume)  # fmt: skip
     if as_json:
         result.pop("rows", None)
         click.echo(json.dumps(result))

@@ -52,6 +52,28 @@ def _label_config(project_at: str | None, max_gap: int | None, base=None):  # re
     default=None,
     help="Also log the collected frames (images, weak labels, scans, poses) to a rerun .rrd file.",
 )
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="local: --workers processes here; ray: one Ray task per world (pip install 'floorline[ray]').",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Worlds collected at once (local processes, or the CPUs of a Ray instance started here).",
+)
+@click.option(
+    "--ray-address", default=None, help="Ray cluster (auto, HOST:PORT, ray://HOST:10001) for --executor ray."
+)
+@click.option(
+    "--no-shared-disk",
+    is_flag=True,
+    help="Workers send their shards back to this process (default: found out per task).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def collect(
     worlds: tuple[Path, ...],
@@ -66,9 +88,18 @@ def collect(
     project_at: str | None,
     max_gap: int | None,
     rerun_path: Path | None,
+    executor: str,
+    workers: int,
+    ray_address: str | None,
+    no_shared_disk: bool,
     as_json: bool,
 ) -> None:
-    """Drive the robot through WORLD files (or --generate N worlds) and write a weakly-labelled dataset."""
+    """Drive the robot through WORLD files (or --generate N worlds) and write a weakly-labelled dataset.
+
+    With --workers N > 1 or --executor ray every world is one task that writes its own shard, and the
+    shards are merged into --out in world order (the same dataset a single process writes). A world
+    whose task fails is reported and the command exits 1; --resume then reruns only the missing worlds.
+    """
     if rerun_path is not None:  # fail before the collection, not after it
         from floorline.io.recording import _import_rerun
 
@@ -106,6 +137,10 @@ def collect(
         resume=resume,
         meta=meta,
         save_worlds=not worlds,
+        executor=executor,
+        workers=workers,
+        ray_address=ray_address,
+        shared_disk=False if no_shared_disk else None,
     )
     summary = {
         "dataset": str(out),
@@ -115,6 +150,8 @@ def collect(
         "seconds": round(result.seconds, 3),
         "frames_per_s": round(result.frames_per_s, 3) if result.written else None,
     }
+    if result.failed:
+        summary["failed"] = result.failed
     if rerun_path is not None:
         from floorline.io.recording import record_dataset
 
@@ -124,6 +161,15 @@ def collect(
         click.echo(json.dumps(summary))
     else:
         click.echo(f"{out}: {result.frames} frames ({result.written} new) from {len(loaded)} worlds")
+    if result.failed:
+        for f in result.failed:
+            click.echo(f"floorline: world {f['index']} ({f['world']}) failed: {f['reason']}", err=True)
+        click.echo(
+            f"floorline: {len(result.failed)} world(s) failed; finished shards are kept in {out}/.shards, "
+            "run again with --resume to retry the rest",
+            err=True,
+        )
+        raise click.exceptions.Exit(1)
 
 
 @click.command()
