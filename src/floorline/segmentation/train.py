@@ -23,7 +23,10 @@ from run to run.
 Data parallel: launched by ``torchrun`` (``RANK``/``WORLD_SIZE`` in the environment) or inside an
 already initialised process group, the model is wrapped in ``DistributedDataParallel`` (gloo on CPU,
 nccl with one GPU per rank), each rank trains on its shard of every epoch, losses and validation counts
-are summed over ranks, and only rank 0 writes the run folder. At the end the replicas' parameters and
+are summed over ranks, and only rank 0 writes the run folder. Across machines (``torchrun --nnodes N
+--rdzv-backend c10d``) nothing changes but the launch; ``--resume`` after a lost node reads ``last.pt``
+on every rank (so the run folder must be on a disk all nodes see) and needs the same number of
+processes as the run had. At the end the replicas' parameters and
 buffers are compared and the largest difference is stored in ``metrics.json``
 (``ddp.replica_max_abs_diff``; 0.0 when in sync).
 """
@@ -325,7 +328,10 @@ def _load_resume(out: Path, given: dict[str, Any]) -> dict[str, Any]:
 
     path = out / "last.pt"
     if not path.is_file():
-        raise InputError("cannot resume: no last.pt in the run folder", path=out)
+        hint = ""
+        if int(os.environ.get("RANK", "0")) != 0:
+            hint = " (every node reads the run folder on --resume: put --out on a disk they all share)"
+        raise InputError(f"cannot resume: no last.pt in the run folder{hint}", path=out)
     _, ckpt = load_checkpoint(path)
     state = ckpt.get("extra", {}).get("train_state")
     if not isinstance(state, dict):
@@ -443,6 +449,16 @@ def _train(dataset, out, config, state, ctx, device, progress, on_epoch) -> dict
         best = dict(state["best"])
         start_epoch = int(state["epoch"]) + 1
         wall_before = float(state.get("wall_s", 0.0))
+        stored_world = state.get("world_size")
+        if stored_world is not None and int(stored_world) != ctx.world:
+            # Each rank's shard of an epoch and the schedule's length depend on the number of processes:
+            # continuing with another count would not be the same run (and one-cycle would overrun).
+            raise InputError(
+                f"run was trained by {stored_world} processes, resume has {ctx.world}: relaunch with "
+                f"{stored_world} in all (e.g. more --nproc-per-node on the nodes that are left)",
+                path=out / "last.pt",
+                field="WORLD_SIZE",
+            )
 
     lead = ctx.rank == 0
     if lead:
@@ -478,7 +494,7 @@ def _train(dataset, out, config, state, ctx, device, progress, on_epoch) -> dict
         if ctx.active:
             m["ddp"] = {
                 "world_size": ctx.world,
-                "backend": "gloo",
+                "backend": dist.get_backend(),
                 "samples_per_rank_per_epoch": len(sampler),
                 "replica_max_abs_diff": replica_diff,
             }
@@ -562,6 +578,8 @@ def _train(dataset, out, config, state, ctx, device, progress, on_epoch) -> dict
                 "history": history,
                 "best": best,
                 "wall_s": wall_before + time.perf_counter() - t_start,
+                "world_size": ctx.world,
+                "optimizer_steps": (epoch + 1) * steps_per_epoch,
             }
             save_checkpoint(out / "last.pt", model, extra={"train_state": train_state})
             _write_json(metrics(), out / "metrics.json")
