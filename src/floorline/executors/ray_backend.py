@@ -44,8 +44,12 @@ def _call(fn: Callable[[Any], Any], spec: Any) -> Any:
 
 
 def _task_name(fn: Callable[[Any], Any], spec: Any, index: int) -> str:
+    """``fn[label]`` for the dashboard: the spec's ``task_name``, else its mode/index/seed, else its position."""
     label = getattr(spec, "task_name", None)
-    return f"{fn.__name__}[{label if label is not None else index}]"
+    if label is None:
+        parts = [str(getattr(spec, k)) for k in ("mode", "index", "seed") if hasattr(spec, k)]
+        label = ":".join(parts) if parts else index
+    return f"{fn.__name__}[{label}]"
 
 
 class RayExecutor(Executor):
