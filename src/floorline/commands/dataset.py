@@ -108,6 +108,8 @@ def collect(
     from floorline.collect import generate_worlds
     from floorline.rig import RigConfig
 
+    if ray_address is not None and executor != "ray":
+        raise InputError("only --executor ray connects to a cluster", field="--ray-address")
     if worlds and generate is not None:
         raise InputError("give WORLD files or --generate N, not both", field="--generate")
     if not worlds and generate is None:
