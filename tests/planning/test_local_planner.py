@@ -149,7 +149,17 @@ def test_fallback_keeps_a_free_previous_plan_else_stops(monkeypatch):
     assert kept.status == "fallback_previous"
     assert np.array_equal(kept.xy, good.xy)
     on_path = ring(np.array([3.0, 0.0]), 0.2)
-    stopped = planner.plan(pose, on_path)
+    # With the QP failing, the DP's own rough path round the ring is driven (checked densely) ...
+    rough = planner.plan(pose, on_path)
+    assert rough.status == "fallback_rough" and rough.drivable
+    d = np.min(np.linalg.norm(densify(rough.xy)[:, None, :] - on_path[None, :, :], axis=2))
+    assert d >= planner.config.radius
+    # ... and without that fallback the planner stops.
+    strict = LocalPlanner(ref, LocalPlannerConfig(rough_fallback=False))
+    strict.plan(pose, np.empty((0, 2)))
+    monkeypatch.setattr(strict.qp, "solve", failing)
+    monkeypatch.setattr(strict.qp_relaxed, "solve", failing)
+    stopped = strict.plan(pose, on_path)
     assert stopped.status == "stop" and stopped.xy.shape == (1, 2) and not stopped.drivable
 
 

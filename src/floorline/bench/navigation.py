@@ -16,7 +16,6 @@ show what went wrong.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -28,8 +27,9 @@ import numpy as np
 from floorline.navigation.episode import FAILURE_CAUSES
 
 STYLES = ("office", "home", "corridor")
-#: Styles an episode may use (``episode_specs(styles=...)``); the default cycle stays ``STYLES``.
+#: Styles an episode may use (``episode_specs(styles=...)``, ``--styles``).
 ACCEPTED_STYLES = ("office", "home", "corridor", "field")
+PROTOCOLS = ("zero-shot", "site")
 
 _PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
 
@@ -43,19 +43,44 @@ class EpisodeSpec:
     model: str | None
     max_time_s: float
     failures_dir: str | None
+    split: str = "test"
+    faults: str | None = None
+    protocol: str = "zero-shot"
+    adapt_minutes: float = 2.0
+    adapt_dir: str | None = None
 
 
 def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None, max_time_s: float,
-                  failures_dir: str | None, styles: tuple[str, ...] = STYLES) -> list[EpisodeSpec]:  # fmt: skip
-    """The episodes of a run: the same worlds for every mode; styles taken in turn from ``styles``."""
+                  failures_dir: str | None, styles: tuple[str, ...] = STYLES, split: str = "test",
+                  faults: str | None = None, protocol: str = "zero-shot", adapt_minutes: float = 2.0,
+                  adapt_dir: str | None = None) -> list[EpisodeSpec]:  # fmt: skip
+    """The episodes of a run: the same worlds for every mode; styles taken in turn from ``styles``.
+    ``split``: ``test`` for reporting, ``train`` for choosing parameters (never the other way)."""
     bad = [s for s in styles if s not in ACCEPTED_STYLES]
     if not styles or bad:
         from floorline.errors import InputError
 
         raise InputError(f"unknown style {', '.join(bad) or '(none)'} (valid: {', '.join(ACCEPTED_STYLES)})",
                          field="styles")  # fmt: skip
+    if protocol not in PROTOCOLS:
+        from floorline.errors import InputError
+
+        raise InputError(f"unknown protocol {protocol!r} (valid: {', '.join(PROTOCOLS)})", field="--protocol")
     return [
-        EpisodeSpec(i, styles[i % len(styles)], seed + i, mode, model, max_time_s, failures_dir)
+        EpisodeSpec(
+            i,
+            styles[i % len(styles)],
+            seed + i,
+            mode,
+            model,
+            max_time_s,
+            failures_dir,
+            split,
+            faults,
+            protocol,
+            adapt_minutes,
+            adapt_dir,
+        )
         for i in range(episodes)
         for mode in modes
     ]
@@ -70,15 +95,21 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     from floorline.worlds.generator import generate_world
 
     rig = RigConfig()
-    world = generate_world(spec.style, spec.seed, "test")
-    key = (spec.mode, spec.model)
+    world = generate_world(spec.style, spec.seed, spec.split)
+    model = spec.model
+    extra: dict[str, Any] = {}
+    if spec.protocol == "site" and spec.mode == "model":
+        model, extra = _adapt_for_site(spec, world)
+    key = (spec.mode, model)
     if key not in _PERCEPTION_CACHE:
-        _PERCEPTION_CACHE[key] = make_perception(spec.mode, rig, model=spec.model, threads=1)
+        _PERCEPTION_CACHE[key] = make_perception(spec.mode, rig, model=model, threads=1)
     keep = spec.failures_dir is not None and spec.mode in ("model", "classic", "oracle")
     result = run_world(world, rig, spec.mode, max_time_s=spec.max_time_s, seed=spec.seed,
-                       record_every=5 if keep else 0, perception=_PERCEPTION_CACHE[key])  # fmt: skip
+                       record_every=5 if keep else 0, perception=_PERCEPTION_CACHE[key],
+                       faults=spec.faults)  # fmt: skip
     row = result.summary()
-    row.update({"index": spec.index, "world": world.name, "mode": spec.mode, "style": spec.style})
+    row.update({"index": spec.index, "world": world.name, "mode": spec.mode, "style": spec.style,
+                "split": spec.split, "faults": spec.faults, "protocol": spec.protocol, **extra})  # fmt: skip
     row.pop("events", None)
     if keep and not result.success:
         from floorline.io.report import write_navigation_report
@@ -90,15 +121,28 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     return row
 
 
+def _adapt_for_site(spec: EpisodeSpec, world: Any) -> tuple[str, dict[str, Any]]:
+    """The site protocol's adaptation for one world: collect in the same building with its clutter
+    re-arranged (and partly re-drawn), fine-tune the bundled model there; the episode then drives the
+    original arrangement. Returns the adapted run folder and the adaptation's figures for the row."""
+    from floorline.adapt import adapt_site
+    from floorline.worlds.rearrange import rearrange_clutter
+
+    site = rearrange_clutter(world, seed=spec.seed + 7919)
+    base = Path(spec.adapt_dir or "adapt-runs")
+    out = base / f"{world.name}"
+    report = adapt_site(site, out, minutes=spec.adapt_minutes, base=spec.model or "default", seed=spec.seed)
+    return str(out), {"adapt": report.summary() if hasattr(report, "summary") else {}}
+
+
 def failed_row(spec: EpisodeSpec, failure: Any) -> dict[str, Any]:
     """The row of an episode whose task died (``failure``: a ``TaskFailure``): a failed episode with no
     measurements, so the per-mode rates count it; the sweep adds the reason as ``error``."""
-    nan = float("nan")
     return {
         "success": False, "collision": False, "timeout": False, "time_s": 0.0, "path_length_m": 0.0,
-        "shortest_path_m": nan, "spl": 0.0, "min_clearance_m": nan, "frames": 0,
+        "shortest_path_m": None, "spl": 0.0, "min_clearance_m": None, "frames": 0,
         "perception_ms": {"median": None, "p95": None}, "planning_ms": {"median": None, "p95": None},
-        "replans": 0, "plan_statuses": {}, "index": spec.index, "world": f"{spec.style}-test-{spec.seed}",
+        "replans": 0, "plan_statuses": {}, "index": spec.index, "world": f"{spec.style}-{spec.split}-{spec.seed}",
         "mode": spec.mode, "style": spec.style, "failure": failure.kind,
     }  # fmt: skip
 
@@ -139,8 +183,9 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
 def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None = "default", workers: int = 1,
                   max_time_s: float = 120.0, out_dir: str | Path | None = None, progress: bool = True,
-                  executor: Any = "local", ray_address: str | None = None, resume: bool = False
-                  ) -> dict[str, Any]:  # fmt: skip
+                  executor: Any = "local", ray_address: str | None = None, resume: bool = False,
+                  styles: tuple[str, ...] = STYLES, split: str = "test", faults: str | None = None,
+                  protocol: str = "zero-shot", adapt_minutes: float = 2.0) -> dict[str, Any]:  # fmt: skip
     """Run every (episode, mode) pair; write ``episodes.jsonl`` and ``summary.json`` under ``out_dir``.
 
     ``executor`` is ``local``, ``ray`` or an ``Executor``; ``resume`` keeps the rows already logged in
@@ -149,7 +194,9 @@ def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None 
     from floorline.executors.sweep import run_sweep
 
     failures = str(Path(out_dir) / "failures") if out_dir is not None else None
-    specs = episode_specs(episodes, seed, modes, model, max_time_s, failures)
+    adapt_dir = str(Path(out_dir) / "adapt") if out_dir is not None else None
+    specs = episode_specs(episodes, seed, modes, model, max_time_s, failures, styles, split, faults, protocol,
+                          adapt_minutes, adapt_dir)  # fmt: skip
     rows = run_sweep(
         specs,
         run_spec,
@@ -161,21 +208,31 @@ def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None 
         ray_address=ray_address,
         out_dir=out_dir,
         log_name="episodes.partial.jsonl",
-        settings={"seed": seed, "model": model, "max_time_s": max_time_s},
+        settings={
+            "seed": seed,
+            "model": model,
+            "max_time_s": max_time_s,
+            "styles": list(styles),
+            "split": split,
+            "faults": faults,
+            "protocol": protocol,
+        },
         resume=resume,
         progress=progress,
         desc="episodes",
         unit="ep",
     )
     rows.sort(key=lambda r: (modes.index(r["mode"]), r["index"]))
-    result = {"episodes": episodes, "seed": seed, "modes": modes, "model": model, "per_mode": aggregate(rows)}
+    result = {"episodes": episodes, "seed": seed, "modes": modes, "model": model, "styles": list(styles),
+              "split": split, "faults": faults, "protocol": protocol, "per_mode": aggregate(rows)}  # fmt: skip
     if out_dir is not None:
+        from floorline.io.jsonsafe import dumps
+        from floorline.io.outputs import atomic_write_text
+
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        with open(out / "episodes.jsonl", "w") as fh:
-            for r in rows:
-                fh.write(json.dumps(r) + "\n")
-        (out / "summary.json").write_text(json.dumps(result, indent=2))
+        atomic_write_text(out / "episodes.jsonl", "".join(dumps(r) + "\n" for r in rows))
+        atomic_write_text(out / "summary.json", dumps(result, indent=2))
     result["rows"] = rows
     return result
 

@@ -263,3 +263,123 @@ def write_section(path, section: str) -> None:
         end = next((j for j in range(start + 1, len(lines)) if lines[j].startswith("## ")), len(lines))
         text = "".join(lines[:start]) + section + ("\n" if end < len(lines) else "") + "".join(lines[end:])
     p.write_text(text)
+
+
+# ----------------------------------------------------------------------------------------------
+# --scene field: the whole navigation stack, lidar, in obstacle-field worlds (issue 10 item 7)
+# ----------------------------------------------------------------------------------------------
+def occupancy_frame_ms(runs: int = 200, columns: int = 640, seed: int = 0) -> dict[str, float | None]:
+    """Time of one 640-column camera frame folded into the layered costmap's obstacle layer
+    (``OccupancyGrid.update`` alone; then the whole ``LayeredCostmap.update``: denoise and the
+    incremental distance field included). Rays end on random obstacles 1–5 m out in a 70° view."""
+    from floorline.mapping.costmap import CostmapConfig, LayeredCostmap
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.perception.obstacle_points import FrameObstacles
+
+    rng = np.random.default_rng(seed)
+    prior = PriorMap.from_walls([[0, 0, 20, 0], [20, 0, 20, 20], [20, 20, 0, 20], [0, 20, 0, 0]], 0.1,
+                                (-0.05, -0.05, 20.05, 20.05))  # fmt: skip
+    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(10.0, 10.0))
+    rel = np.linspace(np.deg2rad(35), -np.deg2rad(35), columns)
+    cam = np.array([10.0, 10.0])
+    frames = []
+    for _ in range(runs + 10):
+        yaw = rng.uniform(-np.pi, np.pi)
+        r = rng.uniform(1.0, 5.0, columns)
+        ends = cam + r[:, None] * np.column_stack([np.cos(yaw + rel), np.sin(yaw + rel)])
+        frames.append(FrameObstacles(cam, ends, r < 4.5, r, np.full(columns, 0.5), np.arange(columns), 5.0))
+    occ, full = [], []
+    for k, f in enumerate(frames):
+        t0 = time.perf_counter()
+        cm.obstacles.update(f)
+        t1 = time.perf_counter()
+        cm.update(None, cam)  # the derived layers of that frame
+        t2 = time.perf_counter()
+        if k >= 10:  # after warm-up (the compiled kernel is loaded on first use)
+            occ.append(1e3 * (t1 - t0))
+            full.append(1e3 * (t2 - t0))
+    return {"occupancy": _stats(occ), "costmap_update": _stats(full)}
+
+
+def run_field_benchmark(worlds: int = 4, seed: int = 0, split: str = "test", max_time_s: float = 60.0,
+                        progress: bool = False) -> dict[str, Any]:  # fmt: skip
+    """Lidar episodes in ``worlds`` generated ``field`` worlds; per planning cycle of the stack:
+    costmap update, replan (cost-aware A* when one runs), local plan (DP + bounds + QP), total."""
+    from tqdm import tqdm
+
+    from floorline.navigation.episode import run_world
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    rig = RigConfig()
+    rows = []
+    cyc: dict[str, list[float]] = {
+        k: [] for k in ("costmap", "replan", "local_plan", "rough_path", "bounds", "qp", "total")
+    }
+    replan_cycles: list[float] = []
+    iters: list[int] = []
+    for i in tqdm(range(worlds), desc="field worlds", disable=not progress):
+        world = generate_world("field", seed + i, split)
+        res = run_world(world, rig, "lidar", max_time_s=max_time_s, seed=seed + i)
+        for c in res.cycles:
+            cyc["costmap"].append(c.costmap_ms)
+            cyc["replan"].append(c.replan_ms)
+            cyc["local_plan"].append(c.plan_ms)
+            cyc["rough_path"].append(c.rough_path_ms)
+            cyc["bounds"].append(c.bounds_ms)
+            cyc["qp"].append(c.qp_ms)
+            cyc["total"].append(c.total_ms)
+            if c.replanned:
+                replan_cycles.append(c.total_ms)
+            if c.plan_ms > 0:
+                iters.append(c.qp_iterations)
+        rows.append({"world": world.name, "success": res.success, "failure_cause": res.failure_cause,
+                     "cycles": len(res.cycles), "replans": res.replans, "recoveries": res.recoveries})  # fmt: skip
+    occ = occupancy_frame_ms()
+    total = cyc["total"]
+    return {
+        "scene": "field",
+        "worlds": worlds,
+        "split": split,
+        "seed": seed,
+        "cycles": len(total),
+        "stage_ms": {k: _stats(v) for k, v in cyc.items()},
+        "replan_cycles": len(replan_cycles),
+        "replan_cycle_ms": _stats(replan_cycles) if replan_cycles else None,
+        "qp_iterations": {**_stats(iters), "max": int(np.max(iters))} if iters else None,
+        "occupancy_640": occ,
+        "episodes": rows,
+        "goals": {
+            "cycle_median_le_5ms": bool(np.median(total) <= 5.0) if total else None,
+            "cycle_p95_le_15ms": bool(np.percentile(total, 95) <= 15.0) if total else None,
+            "occupancy_median_le_1ms": bool(occ["occupancy"]["median"] <= 1.0),
+        },
+        "machine": machine_name(),
+        "date": time.strftime("%Y-%m-%d"),
+    }
+
+
+def field_markdown(result: dict[str, Any], command: str) -> str:
+    """The field-scene table."""
+    st = result["stage_ms"]
+    lines = [
+        f"{result['date']}, {result['machine']}, `{command}`: {result['worlds']} {result['split']}-split field "
+        f"worlds, lidar, {result['cycles']} planning cycles ({result['replan_cycles']} with a replan).",
+        "",
+        "| stage | median ms | p95 ms |",
+        "|---|---|---|",
+    ]
+    for k in ("costmap", "replan", "local_plan", "rough_path", "bounds", "qp", "total"):
+        lines.append(f"| {k} | {st[k]['median']:.3f} | {st[k]['p95']:.3f} |")
+    o = result["occupancy_640"]
+    lines += [
+        f"| occupancy update, 640-column frame | {o['occupancy']['median']:.3f} | {o['occupancy']['p95']:.3f} |",
+        f"| costmap update incl. denoise + distance field, 640 columns | {o['costmap_update']['median']:.3f} | "
+        f"{o['costmap_update']['p95']:.3f} |",
+        "",
+        f"Goals: {result['goals']}. Episodes: "
+        + ", ".join(
+            f"{r['world']} {'ok' if r['success'] else r['failure_cause']}" for r in result["episodes"]
+        ),
+    ]
+    return "\n".join(lines) + "\n"

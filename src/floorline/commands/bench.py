@@ -20,9 +20,29 @@ def bench() -> None:
     "--cycles", type=click.IntRange(min=10), default=200, show_default=True, help="Planning cycles."
 )
 @click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--scene",
+    type=click.Choice(["discs", "field"]),
+    default="discs",
+    show_default=True,
+    help="discs: the local planner alone around discs; field: the whole stack with lidar in field worlds.",
+)
+@click.option(
+    "--worlds", type=click.IntRange(min=1), default=4, show_default=True, help="Field worlds (--scene field)."
+)
+@click.option("--split", type=click.Choice(["train", "test"]), default="test", show_default=True,
+              help="Split of the field worlds (--scene field).")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def planner(cycles: int, seed: int, as_json: bool) -> None:
-    """Per-stage planner times at a 10 m horizon, Δs = 0.2 m, beside a cold Apollo-style OSQP solve."""
+def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, as_json: bool) -> None:
+    """Per-stage planner times at a 10 m horizon, Δs = 0.2 m, beside a cold Apollo-style OSQP solve;
+    with ``--scene field``, the whole stack's planning cycle in obstacle fields (lidar)."""
+    if scene == "field":
+        from floorline.bench.planner_timing import field_markdown, run_field_benchmark
+
+        result = run_field_benchmark(worlds=worlds, seed=seed, split=split, progress=not as_json)
+        cmd = f"floorline bench planner --scene field --worlds {worlds} --seed {seed} --split {split}"
+        click.echo(dumps(result) if as_json else field_markdown(result, cmd))
+        return
     from floorline.bench.planner_timing import markdown_section, run_planner_benchmark
 
     result = run_planner_benchmark(cycles=cycles, seed=seed)
@@ -75,21 +95,57 @@ def planner(cycles: int, seed: int, as_json: bool) -> None:
 @click.option(
     "--resume", is_flag=True, help="Keep the rows already in --out and run only the missing episodes."
 )
+@click.option(
+    "--styles",
+    default="office,home,corridor",
+    show_default=True,
+    help="World styles taken in turn (office, home, corridor, field).",
+)
+@click.option(
+    "--split",
+    type=click.Choice(["test", "train"]),
+    default="test",
+    show_default=True,
+    help="test: report; train: choose parameters (never on the test split).",
+)
+@click.option("--faults", default=None, help="Fault injection for every episode: a preset or a YAML file.")
+@click.option(
+    "--protocol",
+    type=click.Choice(["zero-shot", "site"]),
+    default="zero-shot",
+    show_default=True,
+    help="site: model mode adapts in the same building with its clutter re-arranged, then drives the original.",
+)
+@click.option(
+    "--adapt-minutes",
+    type=FiniteFloat(min=0.1),
+    default=2.0,
+    show_default=True,
+    help="Robot time of the site collection per world (--protocol site).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executor, ray_address, resume,
-               as_json) -> None:  # fmt: skip
+def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executor, ray_address, resume, styles,
+               split, faults, protocol, adapt_minutes, as_json) -> None:  # fmt: skip
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
     from floorline.io.outputs import check_out_folder
     from floorline.perception.modes import MODES
 
     mode_list = check_modes(modes, MODES)  # lidar,,lidar counted lidar twice
+    from floorline.bench.navigation import ACCEPTED_STYLES
+
+    style_list = tuple(check_modes(styles, ACCEPTED_STYLES, field="--styles"))
+    if faults:
+        from floorline.navigation.faults import load_fault_spec
+
+        load_fault_spec(faults)  # a bad spec fails before the benchmark
     if out_dir is not None:
         check_out_folder(out_dir)  # before the benchmark, not after hours of it
     from floorline.bench.navigation import markdown_table, run_benchmark
 
     result = run_benchmark(episodes, seed, mode_list, model=model, workers=workers, max_time_s=max_time,
                            out_dir=out_dir, progress=not as_json, executor=executor, ray_address=ray_address,
-                           resume=resume)  # fmt: skip
+                           resume=resume, styles=style_list, split=split, faults=faults, protocol=protocol,
+                           adapt_minutes=adapt_minutes)  # fmt: skip
     if as_json:
         result.pop("rows", None)
         click.echo(dumps(result))

@@ -96,14 +96,45 @@ def _bad_frame(rgb: NDArray[np.uint8] | None) -> str | None:
 
 
 class SegmenterPerception(Perception):
-    """``model`` and ``classic``: a segmenter on the camera image."""
+    """``model`` and ``classic``: a segmenter on the camera image.
+
+    With a segmenter that reports its confidence (``predict_with_confidence``: P(drivable) per pixel)
+    and ``confidence_weighting``, each obstacle ray's occupancy increment is scaled by how sure the
+    network is that the pixels at and just above the key pixel are *not* floor:
+    ``w = clip(2·mean(1 − P) − 1, 0, 1)`` over ``confidence_rows`` rows (0 at a coin toss, 1 when
+    certain). An unsure speckle then needs many more sightings to become credible, while a confident
+    obstacle counts as before; free rays are not weighted (clearing stays as fast).
+    """
 
     uses_camera = True
 
-    def __init__(self, rig: RigConfig, segmenter: Any, name: str, **kw: Any) -> None:
+    def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
+                 confidence_rows: int = 4, **kw: Any) -> None:  # fmt: skip
         super().__init__(rig, **kw)
         self.segmenter = segmenter
         self.name = name
+        self.confidence_weighting = confidence_weighting
+        self.confidence_rows = int(confidence_rows)
+
+    def _weights(
+        self, mask: NDArray[np.uint8], prob: NDArray[np.float32], rays: FrameObstacles
+    ) -> NDArray[np.float64]:
+        from floorline.geometry.camera import horizon_row
+        from floorline.perception.obstacle_points import key_pixel_rows
+
+        camera = self.rig.camera.model()
+        h, w = mask.shape
+        if (camera.width, camera.height) != (w, h):
+            camera = camera.scaled(w, h)
+        rows, has = key_pixel_rows(mask, horizon_row(camera, self.rig.camera.tilt_rad))
+        cols = np.asarray(rays.columns, dtype=np.int64)
+        r = np.asarray(rows, dtype=np.int64)[cols]
+        k = self.confidence_rows
+        # rows r, r-1, ..., r-k+1 (the non-drivable side of the junction), clipped to the image
+        idx = np.clip(r[:, None] - np.arange(k)[None, :], 0, h - 1)
+        p_nd = 1.0 - prob[idx, cols[:, None]].mean(axis=1)
+        weight = np.clip(2.0 * p_nd - 1.0, 0.0, 1.0)
+        return np.where(np.asarray(rays.is_obstacle) & np.asarray(has)[cols], weight, 1.0)
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
         frame = source.render(floor=False)
@@ -112,9 +143,15 @@ class SegmenterPerception(Perception):
         if bad:
             return Observation(None, rgb=rgb, note=bad)
         t0 = time.perf_counter()
-        mask = self.segmenter.predict(rgb)
-        rays = self._mask_rays(mask, pose)
-        return Observation(rays, rgb=rgb, mask=mask, ms=(time.perf_counter() - t0) * 1e3)
+        weights = None
+        if self.confidence_weighting and hasattr(self.segmenter, "predict_with_confidence"):
+            mask, prob = self.segmenter.predict_with_confidence(rgb)
+            rays = self._mask_rays(mask, pose)
+            weights = self._weights(mask, prob, rays)
+        else:
+            mask = self.segmenter.predict(rgb)
+            rays = self._mask_rays(mask, pose)
+        return Observation(rays, rgb=rgb, mask=mask, ms=(time.perf_counter() - t0) * 1e3, weights=weights)
 
 
 class OraclePerception(Perception):

@@ -52,7 +52,7 @@ from floorline.planning.rough_path import (
     rough_path,
 )
 
-STATUSES = ("ok", "stitched", "fallback_previous", "blocked", "stop")
+STATUSES = ("ok", "stitched", "fallback_previous", "fallback_rough", "blocked", "stop")
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,12 @@ class LocalPlannerConfig:
     ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it). ``goal_tolerance`` [m]:
     the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
     ``goal_pin_min_m`` [m]. ``relax_factor``: an infeasible QP is retried with the l′, l″ limits
-    times this (and the jerk limit times its square).
+    times this (and the jerk limit times its square). ``qp_max_iter``: OSQP's iteration budget per
+    solve (a converging solve takes tens; an infeasible one would run to the budget, so it bounds the
+    cycle's time). ``rough_fallback``: when neither QP solves, drive the DP rough path itself (lightly
+    smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
+    limits of the QP may admit no path while the DP has found one a differential drive can follow
+    slowly (status ``fallback_rough``).
     """
 
     horizon: float = 10.0
@@ -98,6 +103,8 @@ class LocalPlannerConfig:
     goal_tolerance: float = 0.05
     relax_factor: float = 3.0
     goal_pin_min_m: float = 1.0
+    qp_max_iter: int = 250
+    rough_fallback: bool = True
 
     @property
     def stations(self) -> int:
@@ -146,8 +153,8 @@ class LocalPlan:
 
     @property
     def drivable(self) -> bool:
-        """True when the path can be followed (ok, stitched, fallback_previous)."""
-        return self.status in ("ok", "stitched", "fallback_previous")
+        """True when the path can be followed (ok, stitched, fallback_previous, fallback_rough)."""
+        return self.status in ("ok", "stitched", "fallback_previous", "fallback_rough")
 
 
 def _empty() -> np.ndarray:
@@ -162,13 +169,15 @@ class LocalPlanner:
         self.config = config or LocalPlannerConfig()
         c = self.config
         self.n = c.stations
-        self.qp = PiecewiseJerkPathQP(self.n, c.ds, c.weights, c.limits)
+        self.qp = PiecewiseJerkPathQP(self.n, c.ds, c.weights, c.limits, max_iter=c.qp_max_iter)
         # A differential-drive robot can follow any curvature at low speed: when the comfortable
         # limits leave no feasible path (an obstacle close ahead), a second workspace with the limits
         # relaxed by ``relax_factor`` is tried before giving up. Both are set up once.
         f = c.relax_factor
         relaxed = PathLimits(dl=c.limits.dl * f, ddl=c.limits.ddl * f, dddl=c.limits.dddl * f * f)
-        self.qp_relaxed = PiecewiseJerkPathQP(self.n, c.ds, c.weights, relaxed) if f > 1 else None
+        self.qp_relaxed = (
+            PiecewiseJerkPathQP(self.n, c.ds, c.weights, relaxed, max_iter=c.qp_max_iter) if f > 1 else None
+        )
         self._rough_cfg = c.rough_config()
         self._l_samples = lateral_samples(self._rough_cfg)
         self._ref_col = int(np.argmin(np.abs(self._l_samples)))
@@ -402,6 +411,38 @@ class LocalPlanner:
                 w_l=w_l,
                 message=message,
             )
+        if c.rough_fallback:
+            fb = self._rough_plan(stations, rough.l, keep, tree, rough_t, bounds_t, timings, t0, res.iterations, w_l,
+                                  message)  # fmt: skip
+            if fb is not None:
+                return fb
         self.previous = None
         self._prev_solution = None
         return self._stop(pose[:2], t0, timings, message, rough_t, bounds_t, iters=res.iterations)
+
+    def _rough_plan(self, stations: np.ndarray, rough_l: np.ndarray, keep: np.ndarray, tree: ClearanceField | None,
+                    rough_t, bounds_t, timings: dict[str, float], t0: float, iters: int, w_l: float,
+                    message: str) -> LocalPlan | None:  # fmt: skip
+        """The DP path as the plan: l smoothed by a 3-tap mean where that stays clear, l′ and l″ by
+        finite differences; None when even that comes within ``radius`` of an obstacle."""
+        c = self.config
+        s_k, l_k = stations[keep], rough_l[keep].astype(float)
+        if len(s_k) < 3:
+            return None
+        sm = l_k.copy()
+        sm[1:-1] = (l_k[:-2] + l_k[1:-1] + l_k[2:]) / 3.0
+        sm[0] = l_k[0]
+        l_use = sm if self._min_clearance(s_k, sm, tree) >= c.radius else l_k
+        if self._min_clearance(s_k, l_use, tree) < c.radius:
+            return None
+        dl = np.gradient(l_use, s_k)
+        ddl = np.gradient(dl, s_k)
+        x, y, th, k = frenet_to_states(self.ref, s_k, l_use, dl, ddl)
+        timings["total"] = 1e3 * (time.perf_counter() - t0)
+        # No QP solution to stitch from: the next cycle starts from the robot's own state.
+        self._prev_solution = None
+        return LocalPlan(
+            status="fallback_rough", xy=np.column_stack([x, y]), theta=th, kappa=k, s=s_k, l=l_use, dl=dl,
+            ddl=ddl, rough=rough_t, bounds=bounds_t, timings=timings, qp_iterations=iters,
+            blocked_cycles=self.blocked_cycles, w_l=w_l, message="QP failed; driving the rough path: " + message,
+        )  # fmt: skip

@@ -61,6 +61,11 @@ from floorline.planning.errors import PlanningInputError
 
 SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+MAX_ITER_REACHED = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+#: A solve stopped by its iteration budget is kept when its iterate violates no row by more than this
+#: (m, and the matching units of l′, l″ rows): a real-time planner takes the nearly converged path
+#: rather than none; the planner's dense collision check still guards it.
+ACCEPT_VIOLATION = 2e-3
 
 
 @dataclass(frozen=True)
@@ -335,7 +340,16 @@ class PiecewiseJerkPathQP:
         info = res.info
         x = np.asarray(res.x, dtype=float) * self._d
         n = self.n
-        ok = info.status_val in (SOLVED, SOLVED_INACCURATE)
+        status, status_val = str(info.status), int(info.status_val)
+        if status_val == MAX_ITER_REACHED and np.all(np.isfinite(x)):
+            r = self.A @ x
+            viol = float(max(np.max(lvec - r), np.max(r - uvec), 0.0))
+            if viol <= ACCEPT_VIOLATION:
+                status, status_val = (
+                    f"iteration budget reached, feasible within {viol:.1e}",
+                    SOLVED_INACCURATE,
+                )
+        ok = status_val in (SOLVED, SOLVED_INACCURATE)
         if ok:
             self.last_x = x
             # Rows are not rescaled (only variables are), so OSQP's y is the dual of these rows.
@@ -344,8 +358,8 @@ class PiecewiseJerkPathQP:
             l=x[:n].copy(),
             dl=x[n : 2 * n].copy(),
             ddl=x[2 * n :].copy(),
-            status=str(info.status),
-            status_val=int(info.status_val),
+            status=status,
+            status_val=status_val,
             iterations=int(info.iter),
             solve_ms=1e3 * (time.perf_counter() - t0),
         )

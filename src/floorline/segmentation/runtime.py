@@ -138,6 +138,23 @@ class OnnxSegmenter(Segmenter):
             mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
         return mask
 
+    def predict_with_confidence(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mask and, per pixel, P(drivable) in [0, 1] (float32, the softmax of the two logits)."""
+        rgb = check_rgb(rgb)
+        h, w = rgb.shape[:2]
+        gw, gh = self.image_size
+        import cv2
+
+        frame = rgb if (w, h) == (gw, gh) else cv2.resize(rgb, (gw, gh), interpolation=cv2.INTER_AREA)
+        logits, mask = self.session.run(["logits", "mask"], {"image": frame[None]})
+        z = np.clip(logits[0, 1] - logits[0, 0], -30.0, 30.0)
+        prob = (1.0 / (1.0 + np.exp(-z))).astype(np.float32)
+        mask = mask[0]
+        if (w, h) != (gw, gh):
+            mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
+            prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
+        return mask, prob
+
 
 class TorchSegmenter(Segmenter):
     """A torch model (``SegmentationModel``) in inference mode, torch limited to ``threads`` threads."""
