@@ -22,6 +22,7 @@ from typing import Any
 
 from floorline.errors import InputError
 from floorline.executors import Executor, TaskFailure, as_executor
+from floorline.io.jsonsafe import dumps
 
 #: the key a row gets when its task failed (its value is the failure's one-line reason)
 ERROR_KEY = "error"
@@ -77,7 +78,7 @@ class RowLog:
         self._fh = open(self.path, "ab")  # kept open for the log's lifetime, closed in close()
 
     def append(self, row: Mapping[str, Any]) -> None:
-        self._fh.write(json.dumps(row).encode("utf-8") + b"\n")
+        self._fh.write(dumps(row).encode("utf-8") + b"\n")
         self._fh.flush()
         os.fsync(self._fh.fileno())
         self.rows.append(dict(row))

@@ -172,7 +172,10 @@ def write_navigation_report(
     frames_dir.mkdir(exist_ok=True)
     summary = result.summary()
     summary.update({"mode": mode, "world": world.name})
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    from floorline.io.jsonsafe import dumps
+    from floorline.io.outputs import atomic_write_text
+
+    atomic_write_text(out / "summary.json", dumps(summary, indent=2))
     rig.save(out / "rig.yaml")
     outcome = "success" if result.success else ("collision" if result.collision else "time limit")
     plot_topview(
