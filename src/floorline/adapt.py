@@ -112,7 +112,9 @@ class AdaptReport:
 
     ``base`` and ``adapted`` hold ``{"labels": metrics, "gt": metrics or None}`` on the held-out
     frames, each metrics dict ``{miou, iou {drivable, non_drivable}, boundary_px {...}, frames}``.
-    ``gain_labels`` / ``gain_gt`` are adapted minus base meanIoU. ``seconds`` is wall time per stage.
+    ``gain_labels`` / ``gain_gt`` are adapted minus base meanIoU. ``seconds`` is wall time per stage,
+    ``total``, and ``cpu_total`` (CPU seconds of the process, all threads; this run only, not counting
+    an interrupted earlier one).
     """
 
     site: str
@@ -148,14 +150,15 @@ def frames_for_duration(
     seconds: float,
     seed: int,
     *,
+    world_index: int = 0,
     wander: Any = None,
     simulator_factory: Callable[..., Any] | None = None,
     max_frames: int = 100_000,
 ) -> int:
     """How many frames ``collect.collect(seed=seed)`` takes in ``world`` within ``seconds`` of robot time.
 
-    Replays the first world's trajectory exactly as the collector drives it — the same generator
-    ``default_rng([seed, 0])``, the same simulator seed, and one scan after every pose, so the lidar
+    Replays the trajectory of the ``world_index``-th world exactly as the collector drives it — the same
+    generator ``default_rng([seed, world_index])``, the same simulator seed, and one scan after every pose, so the lidar
     noise (which aims the anchors' headings) stays in step — but renders nothing. At least 1.
     """
     from floorline.collect import WanderConfig, WanderTrajectory, sim_seed
@@ -164,9 +167,10 @@ def frames_for_duration(
         from floorline.sim import Simulator
 
         simulator_factory = Simulator
-    sim = simulator_factory(world, rig, seed=sim_seed(seed, 0))
+    sim = simulator_factory(world, rig, seed=sim_seed(seed, world_index))
     try:
-        traj = iter(WanderTrajectory(sim, world, rig, np.random.default_rng([seed, 0]), wander or WanderConfig()))
+        rng = np.random.default_rng([seed, world_index])
+        traj = iter(WanderTrajectory(sim, world, rig, rng, wander or WanderConfig()))
         n = 0
         while n < max_frames:
             planned = next(traj)
@@ -191,7 +195,9 @@ class SiteSplit:
     dropped_ids: tuple[int, ...]
 
 
-def split_site(records: Sequence[Any], holdout_fraction: float, guard_m: float, guard_deg: float) -> SiteSplit:
+def split_site(
+    records: Sequence[Any], holdout_fraction: float, guard_m: float, guard_deg: float
+) -> SiteSplit:
     """Split a site's frames by time (see the module docstring).
 
     Per world, frames are ordered by stamp; those in the last ``holdout_fraction`` of the world's robot
@@ -223,7 +229,9 @@ def split_site(records: Sequence[Any], holdout_fraction: float, guard_m: float, 
             else:
                 train.append(r.id)
     if not train:
-        raise InputError("no training frames left after the held-out split and its guard band (collect longer)")
+        raise InputError(
+            "no training frames left after the held-out split and its guard band (collect longer)"
+        )
     return SiteSplit(tuple(sorted(train)), tuple(sorted(held)), tuple(sorted(dropped)))
 
 
@@ -244,7 +252,10 @@ def score_frames(
     """
     from floorline.labeling.metrics import BoundaryErrorAccumulator, ConfusionCounter
 
-    counters = {"labels": (ConfusionCounter(), BoundaryErrorAccumulator()), "gt": (ConfusionCounter(), BoundaryErrorAccumulator())}
+    counters = {
+        "labels": (ConfusionCounter(), BoundaryErrorAccumulator()),
+        "gt": (ConfusionCounter(), BoundaryErrorAccumulator()),
+    }
     has_gt = True
     masks: dict[int, np.ndarray] = {}
     it: Any = ids
@@ -298,7 +309,11 @@ def _overlay(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def draw_before_after(
-    dataset: Any, ids: Sequence[int], base_masks: dict[int, np.ndarray], adapted_masks: dict[int, np.ndarray], path: Path
+    dataset: Any,
+    ids: Sequence[int],
+    base_masks: dict[int, np.ndarray],
+    adapted_masks: dict[int, np.ndarray],
+    path: Path,
 ) -> None:
     """One row per frame: camera, weak label, base, adapted (and ground truth when there is one)."""
     import matplotlib
@@ -352,7 +367,7 @@ def _log(progress: bool, msg: str) -> None:
 
 
 def adapt_site(
-    site: str | os.PathLike,
+    site: str | os.PathLike | Sequence[str | os.PathLike],
     out: str | os.PathLike,
     minutes: float = 5.0,
     base: str = "default",
@@ -370,7 +385,9 @@ def adapt_site(
 
     Args:
         site: a ``world.yaml`` (collected for ``minutes`` of robot time) or a floorline dataset folder
-            (e.g. from ``import-bag``; used as is, its weak labels, no collection).
+            (e.g. from ``import-bag``; used as is, its weak labels, no collection); or a list of world
+            files of one site (each gets ``minutes / len(site)`` of robot time, rounded down to the
+            frames that fit in every one of them).
         out: the run folder (created; an existing non-empty one needs ``resume``).
         minutes, base, epochs, seed: as in :class:`AdaptConfig`; ``config`` overrides all of them.
         rig: the sensor rig of a world site (default rig when None); a dataset brings its own.
@@ -383,20 +400,33 @@ def adapt_site(
     """
     cfg = config or AdaptConfig(minutes=minutes, base=base, epochs=epochs, seed=seed)
     cfg.validate()
-    site_path, out = Path(site), Path(out)
-    if not site_path.exists():
-        raise InputError("no such world file or dataset folder", path=site_path)
+    sites = [Path(site)] if isinstance(site, str | os.PathLike) else [Path(s) for s in site]
+    if not sites:
+        raise InputError("no site given")
+    for p in sites:
+        if not p.exists():
+            raise InputError("no such world file or dataset folder", path=p)
+    out = Path(out)
+    kinds = {"dataset" if _is_dataset(p) else "world" for p in sites}
+    if "dataset" in kinds and len(sites) > 1:
+        raise InputError(
+            "give one dataset folder, or one or more world files (not several datasets or a mix)"
+        )
+    kind = kinds.pop()
+    site_path = sites[0]
+    site_text = ", ".join(str(p) for p in sites)
     if out.exists() and not out.is_dir():
         raise InputError("exists and is not a folder", path=out)
     if out.is_dir() and any(out.iterdir()) and not resume:
         raise InputError("run folder exists and is not empty (use --resume to continue it)", path=out)
     if replay is not None and not _is_dataset(Path(replay)):
-        raise InputError("not a floorline dataset folder (no frames.jsonl / meta.json)", path=replay, field="--replay")
+        raise InputError(
+            "not a floorline dataset folder (no frames.jsonl / meta.json)", path=replay, field="--replay"
+        )
     work = out / "work"
     work.mkdir(parents=True, exist_ok=True)
-    kind = "dataset" if _is_dataset(site_path) else "world"
     settings = {
-        "site": str(site_path.resolve()),
+        "site": [str(p.resolve()) for p in sites],
         "kind": kind,
         "config": asdict(cfg),
         "replay": str(Path(replay).resolve()) if replay is not None else None,
@@ -406,7 +436,9 @@ def adapt_site(
     if settings_file.is_file():
         stored = json.loads(settings_file.read_text())
         if stored != json.loads(json.dumps(settings)):
-            raise InputError("cannot resume: this run folder was started with other settings", path=settings_file)
+            raise InputError(
+                "cannot resume: this run folder was started with other settings", path=settings_file
+            )
     else:
         _write_json(settings, settings_file)
 
@@ -414,27 +446,39 @@ def adapt_site(
 
     seconds: dict[str, float] = {}
     t_all = time.perf_counter()
+    cpu_all = time.process_time()
     # 1. collection (world) or the given dataset
     t0 = time.perf_counter()
     if kind == "world":
         from floorline.collect import collect
         from floorline.worlds.schema import load_world
 
-        world = load_world(site_path)
+        worlds = [load_world(p) for p in sites]
+        names = [w.name for w in worlds]
+        if len(set(names)) != len(names):
+            raise InputError(f"the site's worlds need distinct names, got {names}")
         rig = rig or RigConfig()
-        budget_s = 60.0 * cfg.minutes
-        n = frames_for_duration(world, rig, budget_s, cfg.seed, simulator_factory=simulator_factory)
-        _log(progress, f"collecting {n} frames in {world.name} ({cfg.minutes:g} min of robot time)")
+        budget_s = 60.0 * cfg.minutes / len(worlds)
+        n = min(
+            frames_for_duration(
+                w, rig, budget_s, cfg.seed, world_index=i, simulator_factory=simulator_factory
+            )
+            for i, w in enumerate(worlds)
+        )
+        _log(
+            progress,
+            f"collecting {n} frames per world in {', '.join(names)} ({cfg.minutes:g} min of robot time)",
+        )
         site_dir = out / "site"
         collect(
-            [world],
+            worlds,
             rig,
             site_dir,
             frames_per_world=n,
             seed=cfg.seed,
             resume=site_dir.exists(),
             progress=progress,
-            meta={"adapt": {"site": str(site_path), "minutes": cfg.minutes}},
+            meta={"adapt": {"site": [str(p) for p in sites], "minutes": cfg.minutes}},
             simulator_factory=simulator_factory,
         )
         ds = Dataset.open(site_dir)
@@ -470,10 +514,12 @@ def adapt_site(
     t0 = time.perf_counter()
     k = min(cfg.figure_frames, len(held))
     if k:
-        pick = [held[int(round(i))] for i in np.linspace(0, len(held) - 1, k)]
+        pick = [held[round(i)] for i in np.linspace(0, len(held) - 1, k)]
         draw_before_after(ds, pick, b_masks, a_masks, out / FIGURE_NAME)
     seconds["figure"] = time.perf_counter() - t0
     seconds["total"] = time.perf_counter() - t_all
+    # CPU seconds of this process (all threads): on a shared machine the wall time overstates the cost
+    seconds["cpu_total"] = time.process_time() - cpu_all
 
     def gain(a: dict | None, b: dict | None) -> float | None:
         if a is None or b is None or a["miou"] is None or b["miou"] is None:
@@ -484,7 +530,7 @@ def adapt_site(
     if replay is not None and cfg.replay_per_batch > 0:
         guards.append("replay")
     report = AdaptReport(
-        site=str(site_path),
+        site=site_text,
         kind=kind,
         out=str(out),
         model=str(out / "model.pt"),
@@ -573,7 +619,12 @@ def _finetune_stage(
             replay_frames = SegmentationFrames(rds, ids, size, fcfg.augment, cfg.seed + 1)
         _log(progress, f"fine-tuning {model.name} from {cfg.base} for {cfg.epochs} epochs")
         result = finetune(
-            model, site_frames, fcfg, replay=replay_frames, state_path=work / "finetune_state.pt", progress=progress
+            model,
+            site_frames,
+            fcfg,
+            replay=replay_frames,
+            state_path=work / "finetune_state.pt",
+            progress=progress,
         )
         info = {"config": fcfg.to_dict(), **result.to_dict(), "base": cfg.base}
         # the adapted model appears in one rename, only now that every step is done
@@ -583,7 +634,9 @@ def _finetune_stage(
     onnx_path = out / "model.onnx"
     if not onnx_path.is_file():
         _log(progress, "exporting model.onnx")
-        info["export_max_abs_diff"] = export_onnx(model, onnx_path, (ds.rig.camera.width, ds.rig.camera.height))
+        info["export_max_abs_diff"] = export_onnx(
+            model, onnx_path, (ds.rig.camera.width, ds.rig.camera.height)
+        )
     info["_finetune_s"] = t_ft
     info["_export_s"] = time.perf_counter() - t0
     return info

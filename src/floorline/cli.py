@@ -31,6 +31,7 @@ COMMANDS: dict[str, str] = {
     "error-map": "floorline.commands.error_map:error_map",
     "import-bag": "floorline.commands.bag:import_bag",
     "export-bag": "floorline.commands.bag:export_bag",
+    "adapt": "floorline.commands.adapt:adapt",
 }
 
 

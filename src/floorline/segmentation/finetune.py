@@ -37,6 +37,7 @@ model: the result is the last step's weights. ``finetune`` can resume: after eve
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import sys
@@ -56,7 +57,6 @@ from floorline.segmentation.data import IGNORE, AugmentConfig, SegmentationFrame
 from floorline.segmentation.errors import ModelFileError
 from floorline.segmentation.models.base import SegmentationModel
 
-
 # --- the base model ------------------------------------------------------------------------------
 
 
@@ -67,14 +67,16 @@ def _conv_bn_pairs(model: nn.Module) -> list[tuple[str, str]]:
         if not isinstance(module, nn.Sequential):
             continue
         children = list(module.named_children())
-        for (name_a, a), (name_b, b) in zip(children, children[1:]):
+        for (name_a, a), (name_b, b) in itertools.pairwise(children):
             if isinstance(a, nn.Conv2d) and isinstance(b, nn.BatchNorm2d):
                 base = f"{prefix}." if prefix else ""
                 pairs.append((base + name_a, base + name_b))
     return pairs
 
 
-def model_from_onnx(path: str | os.PathLike, *, check: bool = True, tolerance: float = 1e-3) -> SegmentationModel:
+def model_from_onnx(
+    path: str | os.PathLike, *, check: bool = True, tolerance: float = 1e-3
+) -> SegmentationModel:
     """A trainable torch model computing the same function as an exported floorline graph.
 
     See the module docstring for the BatchNorm folding. With ``check`` the torch model and the graph
@@ -98,7 +100,9 @@ def model_from_onnx(path: str | os.PathLike, *, check: bool = True, tolerance: f
         raise ModelFileError(f"not a readable ONNX model ({exc})", path=path) from exc
     meta = {p.key: p.value for p in graph.metadata_props}
     if METADATA_KEY not in meta:
-        raise ModelFileError(f"ONNX graph has no {METADATA_KEY!r} metadata (not exported by floorline)", path=path)
+        raise ModelFileError(
+            f"ONNX graph has no {METADATA_KEY!r} metadata (not exported by floorline)", path=path
+        )
     info = json.loads(meta[METADATA_KEY])
     model = model_from_config(info["config"])
     weights = {t.name: numpy_helper.to_array(t) for t in graph.graph.initializer}
@@ -169,7 +173,9 @@ def load_base_model(spec: str | os.PathLike) -> SegmentationModel:
     if text.lower().endswith(".onnx"):
         return model_from_onnx(text)
     if not Path(text).exists():
-        raise ModelFileError("no such base model (expected 'default', a .onnx, a run folder or a .pt)", path=text)
+        raise ModelFileError(
+            "no such base model (expected 'default', a .onnx, a run folder or a .pt)", path=text
+        )
     return load_model(text)
 
 
@@ -396,7 +402,8 @@ def finetune(
         steps=total,
         site_frames=n_site,
         replay_frames=len(replay) if use_replay else 0,
-        frames_seen=config.epochs * (n_site + (steps_per_epoch * config.replay_per_batch if use_replay else 0)),
+        frames_seen=config.epochs
+        * (n_site + (steps_per_epoch * config.replay_per_batch if use_replay else 0)),
         wall_s=wall_before + time.perf_counter() - t_start,
         l2sp_distance=math.sqrt(dist2),
     )

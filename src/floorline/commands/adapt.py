@@ -1,0 +1,98 @@
+"""``floorline adapt`` (issue 11): adapt the segmenter to one site in one command."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+
+@click.command()
+@click.argument("sites", metavar="SITE...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Run folder to write."
+)
+@click.option(
+    "--minutes",
+    type=float,
+    default=5.0,
+    show_default=True,
+    help="Robot time of the collection run (world sites).",
+)
+@click.option(
+    "--base",
+    default="default",
+    show_default=True,
+    help="Starting model: default, a .onnx, a run folder or a .pt.",
+)
+@click.option(
+    "--epochs", type=int, default=8, show_default=True, help="Fine-tune passes over the site's frames."
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Trajectory, lidar noise, data order.")
+@click.option(
+    "--replay",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Weakly-labelled dataset (ideally the base model's training data) mixed into every step.",
+)
+@click.option(
+    "--l2sp", type=float, default=0.01, show_default=True, help="Weight of the pull towards the base weights."
+)
+@click.option("--lr", type=float, default=1e-3, show_default=True, help="Peak learning rate.")
+@click.option(
+    "--holdout",
+    type=float,
+    default=0.25,
+    show_default=True,
+    help="Last fraction of robot time held out for scoring.",
+)
+@click.option(
+    "--rig",
+    "rig_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="rig.yaml (world sites).",
+)
+@click.option("--threads", type=int, default=2, show_default=True)
+@click.option("--resume", is_flag=True, help="Continue an interrupted adaptation in --out.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as one JSON object on stdout.")
+def adapt(
+    sites: tuple[Path, ...],
+    out: Path,
+    minutes: float,
+    base: str,
+    epochs: int,
+    seed: int,
+    replay: Path | None,
+    l2sp: float,
+    lr: float,
+    holdout: float,
+    rig_path: Path | None,
+    threads: int,
+    resume: bool,
+    as_json: bool,
+) -> None:
+    """Adapt the segmenter to SITE: collect there with the lidar, weak-label, fine-tune, export, score.
+
+    SITE is a world file (or several of one building), which a lidar robot wanders for --minutes of
+    robot time, or a dataset folder from import-bag (a real robot's data: no collection). The result
+    in --out (model.pt, model.onnx, report.json, before_after.png) is a MODEL for navigate and bench.
+    """
+    from floorline.adapt import AdaptConfig, adapt_site
+    from floorline.rig import RigConfig
+
+    cfg = AdaptConfig(
+        minutes=minutes,
+        base=base,
+        epochs=epochs,
+        seed=seed,
+        l2sp=l2sp,
+        lr=lr,
+        holdout_fraction=holdout,
+        threads=threads,
+    )
+    rig = RigConfig.load(rig_path) if rig_path is not None else None
+    report = adapt_site(list(sites), out, config=cfg, rig=rig, replay=replay, resume=resume)
+    if as_json:
+        click.echo(json.dumps(report.to_dict()))
