@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from floorline.adapt import AdaptConfig, adapt_site, frames_for_duration, split_site
+from floorline.adapt import AdaptConfig, adapt_site, frames_for_duration, score_frames, split_site
 from floorline.cli import cli
 from floorline.dataset import Dataset, DatasetWriter, Frame, FrameRecord
 from floorline.errors import InputError
@@ -61,7 +61,7 @@ def test_split_needs_training_frames():
 SIZE = (64, 48)
 
 
-def _write_site(path: Path, n: int = 16) -> Path:
+def _write_site(path: Path, n: int = 16, with_gt: bool = True) -> Path:
     """A dataset of synthetic frames: a floor below a horizon, blocks standing on it; labels = truth."""
     rng = np.random.default_rng(0)
     w, h = SIZE
@@ -83,10 +83,21 @@ def _write_site(path: Path, n: int = 16) -> Path:
                     world="bag",
                     pose=(1.5 * i, 0.0, 0.0),
                     stamp=0.5 * i,
-                    gt=gt,
+                    gt=gt if with_gt else None,
                 )
             )
     return path
+
+
+def test_scoring_a_real_robot_dataset_has_no_ground_truth_metrics(tmp_path: Path):
+    ds = Dataset.open(_write_site(tmp_path / "bag", n=4, with_gt=False))
+
+    class Echo:  # predicts the weak label itself (labels here have no 255 pixels)
+        def predict(self, rgb):
+            return ds.label(next(r.id for r in ds.frames if np.array_equal(ds.image(r.id), rgb)))
+
+    labels, gt, masks = score_frames(Echo(), ds, [0, 1, 2])
+    assert labels["miou"] == 1.0 and labels["frames"] == 3 and gt is None and sorted(masks) == [0, 1, 2]
 
 
 @pytest.fixture(scope="module")
