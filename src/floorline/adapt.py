@@ -37,6 +37,11 @@ Run folder::
 only after the last fine-tune step, so an interrupted adapt never leaves a model that looks whole;
 ``resume=True`` continues it (collection frame by frame, fine-tuning epoch by epoch).
 
+Measured with the defaults (5 min of robot time, 8 epochs, L2-SP, no replay) on two train-split
+worlds, on the shared 2-core machine under load 6-8 (wall 27-32 min, 12-15 CPU minutes; not timed on
+an idle machine): ``office`` seed 5, 393 frames, held-out meanIoU vs ground truth 0.981 -> 0.983;
+``home`` seed 6, 402 frames, 0.960 -> 0.979 (boundary p95 56 -> 16 px).
+
 This module imports neither torch nor mujoco at import time; the stages import what they need.
 """
 
