@@ -128,11 +128,19 @@ def _adapt_for_site(spec: EpisodeSpec, world: Any) -> tuple[str, dict[str, Any]]
     from floorline.adapt import adapt_site
     from floorline.worlds.rearrange import rearrange_clutter
 
+    from floorline.worlds.schema import save_world
+
     site = rearrange_clutter(world, seed=spec.seed + 7919)
     base = Path(spec.adapt_dir or "adapt-runs")
-    out = base / f"{world.name}"
-    report = adapt_site(site, out, minutes=spec.adapt_minutes, base=spec.model or "default", seed=spec.seed)
-    return str(out), {"adapt": report.summary() if hasattr(report, "summary") else {}}
+    base.mkdir(parents=True, exist_ok=True)
+    site_path = save_world(site, base / f"{world.name}-site.yaml")
+    out = base / world.name
+    report = adapt_site(site_path, out, minutes=spec.adapt_minutes, base=spec.model or "default",
+                        seed=spec.seed, progress=False, resume=out.exists())  # fmt: skip
+    figures = {
+        k: report.to_dict().get(k) for k in ("gain_labels", "gain_gt", "base", "adapted", "seconds", "frames")
+    }
+    return report.onnx, {"adapt": figures}
 
 
 def failed_row(spec: EpisodeSpec, failure: Any) -> dict[str, Any]:
