@@ -127,7 +127,6 @@ def _adapt_for_site(spec: EpisodeSpec, world: Any) -> tuple[str, dict[str, Any]]
     original arrangement. Returns the adapted run folder and the adaptation's figures for the row."""
     from floorline.adapt import adapt_site
     from floorline.worlds.rearrange import rearrange_clutter
-
     from floorline.worlds.schema import save_world
 
     site = rearrange_clutter(world, seed=spec.seed + 7919)
