@@ -184,10 +184,17 @@ class LayeredCostmap:
             max(1, math.ceil(height / cfg.resolution - 1e-9)),
             max(1, math.ceil(width / cfg.resolution - 1e-9)),
         )
-        rows, cols = np.indices(self.shape)
-        centres = cells.cell_centers(rows.ravel(), cols.ravel(), self.origin, self.resolution)
-        self._static_master = self._static_clearance(centres).reshape(self.shape).astype(np.float32)
-        del rows, cols, centres
+        # Sampled a band of rows at a time: peak memory stays a few MB whatever the map's size.
+        self._static_master = np.empty(self.shape, dtype=np.float32)
+        ny, nx = self.shape
+        band = max(1, 200_000 // nx)
+        cols_ = np.arange(nx)
+        for r0 in range(0, ny, band):
+            rr = np.arange(r0, min(r0 + band, ny))
+            centres = cells.cell_centers(
+                np.repeat(rr, nx), np.tile(cols_, len(rr)), self.origin, self.resolution
+            )
+            self._static_master[rr[0] : rr[-1] + 1] = self._static_clearance(centres).reshape(len(rr), nx)
         # --- dynamic layers in the rolling window -----------------------------------------------
         self.window_cells = max(4, round(cfg.window_m / cfg.resolution))
         self._win_rc = np.zeros(2, dtype=np.int64)  # master (row, col) of the window's cell (0, 0)
@@ -319,9 +326,10 @@ class LayeredCostmap:
         ClearCostmapExceptRegion); returns the number of credible cells forgotten."""
         robot_xy = np.asarray(robot_xy, dtype=float).reshape(2)
         n = self.window_cells
-        rows, cols = np.indices((n, n))
-        centres = self.obstacles.cell_centers(rows.ravel(), cols.ravel()).reshape(n, n, 2)
-        far = np.hypot(centres[..., 0] - robot_xy[0], centres[..., 1] - robot_xy[1]) > keep_radius_m
+        x0, y0 = self.window_origin
+        xs = x0 + (np.arange(n) + 0.5) * self.resolution
+        ys = y0 + (np.arange(n) + 0.5) * self.resolution
+        far = np.hypot(xs[None, :] - robot_xy[0], ys[:, None] - robot_xy[1]) > keep_radius_m
         forgotten = int((self._credible & far).sum())
         self.obstacles.logodds[far] = 0.0
         self.obstacles.observed[far] = False

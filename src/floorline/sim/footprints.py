@@ -94,6 +94,12 @@ class Footprints:
         """
         p = np.asarray(xy, dtype=float).reshape(-1, 2)
         hidden_ids = np.asarray(list(hidden), dtype=np.int64)
+        # Points × footprints temporaries: chunk the points so memory stays bounded (a map_server map
+        # has thousands of wall boxes, and the shortest-path grid has 10^5–10^6 points).
+        m = max(1, len(self.rects) + len(self.circles))
+        chunk = max(256, int(2_000_000 // m))
+        if len(p) > chunk:
+            return np.concatenate([self.distance(p[i : i + chunk], hidden) for i in range(0, len(p), chunk)])
         best = np.full(len(p), np.inf)
         if len(self.rects):
             r = self.rects[~np.isin(self.rect_group, hidden_ids)]
