@@ -118,3 +118,27 @@ def test_the_stack_never_imports_the_simulator() -> None:
         "assert 'mujoco' not in sys.modules and 'floorline.sim' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_faults_in_the_loop_reach_the_stack_and_nothing_crashes() -> None:
+    from floorline.navigation.fault_hooks import FaultHooks
+
+    w = box_world("corridor", 10, 4, [1, 2, 0], [9, 2])
+    sim = FakeSim(w, RIG, discs=[(5.0, 2.0, 0.4)])
+    hooks = FaultHooks.load("all", seed=3)
+    runner = EpisodeRunner(w, RIG, LidarPerception(RIG), EpisodeConfig(max_time_s=60.0), seed=3, faults=hooks)
+    res = runner.run(sim, shortest_path_m=8.0)
+    assert res.success or res.failure_cause in ("planner", "controller", "missed_obstacle", "false_obstacle",
+                                                "recovery_exhausted")  # fmt: skip
+    # odometry drift: the believed pose left the true one somewhere, and the log counts the faults
+    err = [np.hypot(c.pose[0] - c.belief[0], c.pose[1] - c.belief[1]) for c in res.cycles]
+    assert max(err) > 1e-3
+    assert res.faults and "lidar" in res.faults[0]
+    # latency: some cycles planned on no fresh observation
+    assert any(c.note == "no observation" for c in res.cycles)
+
+
+def test_identity_fault_spec_changes_nothing() -> None:
+    from floorline.navigation.fault_hooks import FaultHooks
+
+    assert FaultHooks.load("none", seed=0) is None

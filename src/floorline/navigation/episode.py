@@ -246,7 +246,7 @@ class EpisodeRunner:
         stack_cfg = replace(
             stack_cfg, goal_tolerance_m=0.5 * min(stack_cfg.goal_tolerance_m, self.config.goal_tolerance_m)
         )
-        self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg)
+        self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------
     def _believed(self, true_pose: NDArray[np.float64], t: float) -> NDArray[np.float64]:

@@ -130,7 +130,9 @@ class NavigationStack:
         goal_xy: ArrayLike,
         rig: RigConfig,
         config: StackConfig | None = None,
+        world_source: object | None = None,
     ) -> None:
+        """``world_source`` (the world file, if any) names the file in input errors."""
         self.config = cfg = config if config is not None else StackConfig()
         self.rig = rig
         self.goal = np.asarray(goal_xy, dtype=float).reshape(2)
@@ -146,10 +148,12 @@ class NavigationStack:
         try:
             gp = plan_global(self.grid, start[:2], self.goal)
         except PlanningError as exc:
+            reason = str(exc).split(": ", 1)[-1]  # drop the planner's own field prefix
             raise NavigationInputError(
-                f"no route from start {tuple(np.round(start[:2], 3).tolist())} to goal "
-                f"{tuple(np.round(self.goal, 3).tolist())}: {exc}",
-                field="goal",
+                f"start {tuple(np.round(start[:2], 3).tolist())} and goal {tuple(np.round(self.goal, 3).tolist())}"
+                f" are not connected: {reason}",
+                path=world_source,
+                field="start/goal",
             ) from exc
         self.astar_xy = gp.astar_xy
         self._set_reference(ReferenceLine.from_waypoints(gp.smoothed_xy))
