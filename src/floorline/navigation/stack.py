@@ -177,7 +177,10 @@ class NavigationStack:
     # --- references ---------------------------------------------------------------------------
     def _set_reference(self, ref: ReferenceLine) -> None:
         self.reference = ref
-        self.planner = LocalPlanner(ref, self.planner_config)
+        if getattr(self, "planner", None) is None:
+            self.planner = LocalPlanner(ref, self.planner_config)
+        else:
+            self.planner.set_reference(ref)
 
     def _event(self, t: float, kind: str, cause: str, detail: str = "") -> None:
         self.events.append(Event(float(t), kind, cause, detail))

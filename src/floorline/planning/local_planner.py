@@ -186,6 +186,12 @@ class LocalPlanner:
         # Full-horizon Frenet solution of the last successful QP: (stations, l, dl, ddl).
         self._prev_solution: tuple[np.ndarray, ...] | None = None
 
+    def set_reference(self, reference_line: ReferenceLine) -> None:
+        """Follow a new reference line (a global replan), keeping the QP workspaces (no new OSQP
+        setup); the previous plan lives on the old line's stations, so it is forgotten."""
+        self.ref = reference_line
+        self.reset()
+
     def reset(self) -> None:
         """Forget the previous plan (after a global replan or a teleport)."""
         self.previous = None
