@@ -124,3 +124,22 @@ def test_oracle_reads_only_the_simulator_mask(room_box) -> None:
     d = obs.rays.dist[len(obs.rays.dist) // 2]
     cam_x = world.start[0] + rig.camera.forward_m
     assert abs(d - (3.0 - 0.25 - cam_x)) < 0.05
+
+
+def test_bundled_model_perception_reports_confidence_weights(room_box) -> None:
+    """The real bundled network on a rendered frame: its per-ray confidence weights reach the map."""
+    from floorline.perception.modes import make_perception
+
+    world, rig = load_inputs(room_box, None)
+    perception = make_perception("model", rig, model="default", threads=1)
+    sim = Simulator(world, rig, seed=0)
+    try:
+        obs = perception.observe(sim, sim.pose())
+    finally:
+        sim.close()
+    assert obs.rays is not None and obs.weights is not None
+    assert obs.weights.shape == obs.rays.dist.shape
+    assert np.all((obs.weights >= 0) & (obs.weights <= 1))
+    assert np.all(obs.weights[~obs.rays.is_obstacle] == 1.0)  # clearing is never slowed
+    assert obs.rays.is_obstacle.any()  # the far wall (and the box) are seen
+    assert np.median(obs.weights[obs.rays.is_obstacle]) > 0.8  # ... and the network is sure of them

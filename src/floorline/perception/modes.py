@@ -100,21 +100,25 @@ class SegmenterPerception(Perception):
 
     With a segmenter that reports its confidence (``predict_with_confidence``: P(drivable) per pixel)
     and ``confidence_weighting``, each obstacle ray's occupancy increment is scaled by how sure the
-    network is that the pixels at and just above the key pixel are *not* floor:
-    ``w = clip(2·mean(1 − P) − 1, 0, 1)`` over ``confidence_rows`` rows (0 at a coin toss, 1 when
-    certain). An unsure speckle then needs many more sightings to become credible, while a confident
-    obstacle counts as before; free rays are not weighted (clearing stays as fast).
+    network is that the pixels above the key pixel are *not* floor:
+    ``w = clip(2·mean(1 − P) − 1, 0, 1)`` over ``confidence_rows`` rows starting ``confidence_offset``
+    rows above it (0 at a coin toss, 1 when certain). The offset skips the junction itself, where even
+    a sure network passes through 0.5 over a few pixels (measured on the bundled model: 0.5–0.6 at the
+    key pixel, 0.9–1.0 from 4 px above it on walls and boxes). A thin speckle, floor again a few pixels
+    up, then needs many more sightings to become credible, while a confident obstacle counts nearly
+    fully; free rays are not weighted (clearing stays as fast).
     """
 
     uses_camera = True
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
-                 confidence_rows: int = 4, **kw: Any) -> None:  # fmt: skip
+                 confidence_rows: int = 8, confidence_offset: int = 4, **kw: Any) -> None:  # fmt: skip
         super().__init__(rig, **kw)
         self.segmenter = segmenter
         self.name = name
         self.confidence_weighting = confidence_weighting
         self.confidence_rows = int(confidence_rows)
+        self.confidence_offset = int(confidence_offset)
 
     def _weights(
         self, mask: NDArray[np.uint8], prob: NDArray[np.float32], rays: FrameObstacles
@@ -129,9 +133,9 @@ class SegmenterPerception(Perception):
         rows, has = key_pixel_rows(mask, horizon_row(camera, self.rig.camera.tilt_rad))
         cols = np.asarray(rays.columns, dtype=np.int64)
         r = np.asarray(rows, dtype=np.int64)[cols]
-        k = self.confidence_rows
-        # rows r, r-1, ..., r-k+1 (the non-drivable side of the junction), clipped to the image
-        idx = np.clip(r[:, None] - np.arange(k)[None, :], 0, h - 1)
+        k, o = self.confidence_rows, self.confidence_offset
+        # rows r-o, ..., r-o-k+1 (the non-drivable side of the junction), clipped to the image
+        idx = np.clip(r[:, None] - o - np.arange(k)[None, :], 0, h - 1)
         p_nd = 1.0 - prob[idx, cols[:, None]].mean(axis=1)
         weight = np.clip(2.0 * p_nd - 1.0, 0.0, 1.0)
         return np.where(np.asarray(rays.is_obstacle) & np.asarray(has)[cols], weight, 1.0)
