@@ -70,8 +70,11 @@ def test_incremental_distance_field_equals_a_full_recompute() -> None:
     cam = np.array([4.0, 3.0])
     for k in range(25):
         pts = rng.uniform([1, 1], [7, 5], (rng.integers(1, 6), 2))
+        pts = np.vstack([pts, pts + [0.0, 0.04]])  # pairs survive the denoise, singles do not
         frame = hits(cam, pts) if k % 3 else free_rays(cam, rng.uniform([1, 1], [7, 5], (40, 2)))
         cm.update(frame, cam)
+        # the denoised credible set, updated inside the frame's box only, equals a whole-window pass
+        np.testing.assert_array_equal(cm._credible, cm._denoise(cm.obstacles.credible_mask()))
         full = ndimage.distance_transform_edt(~cm._credible) * cm.resolution if cm._credible.any() else None
         expect = np.full(cm._credible.shape, cm.config.max_distance_m) if full is None else np.minimum(
             full, cm.config.max_distance_m)  # fmt: skip

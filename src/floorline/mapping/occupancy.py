@@ -222,11 +222,11 @@ class OccupancyGrid:
                 "end_xy, dist, is_obstacle, near_dist and weights must have one entry per ray", field="frame"
             )
         if not np.all(np.isfinite(cam)):
-            return
+            return None
         ok = np.isfinite(end).all(axis=1) & np.isfinite(dist) & np.isfinite(w)
         end, dist, hit, near, w = end[ok], dist[ok], hit[ok], near[ok], np.clip(w[ok], 0.0, 1.0)
         if len(end) == 0:
-            return
+            return None
         # Cut rays at the grid's own trusted range; a cut ray ends in free space.
         long = dist > cfg.max_range_m
         if long.any():
@@ -254,6 +254,12 @@ class OccupancyGrid:
             fn(*args)
         else:
             _apply_rays_numpy(*args)
+        ny, nx = self.shape
+        rmin, rmax = max(int(min(r0[0], r1.min())), 0), min(int(max(r0[0], r1.max())), ny - 1)
+        cmin, cmax = max(int(min(c0[0], c1.min())), 0), min(int(max(c0[0], c1.max())), nx - 1)
+        if rmax < rmin or cmax < cmin:
+            return None
+        return rmin, rmax, cmin, cmax
 
     # --- queries -----------------------------------------------------------------------------
     def probability(self) -> NDArray[np.float64]:

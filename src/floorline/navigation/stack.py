@@ -169,6 +169,7 @@ class NavigationStack:
         self._behavior: Behavior | None = None
         self._behavior_cause = ""
         self._last_replan_t = -math.inf
+        self._last_check_t = -math.inf
         self._speed = 0.0
         self._heading_err = 0.0
         self._stuck = 0
@@ -248,15 +249,18 @@ class NavigationStack:
             cmd = self.control(pose, t)
             return self._finish(cmd, t_start, t_cost, 0.0, 0.0, False)
 
-        # Global: replan on the costmap when the way is blocked (rate-limited).
+        # Global: replan on the costmap when the way is blocked (rate-limited; the reference itself
+        # is checked at twice the replan rate, not every cycle).
         due = t - self._last_replan_t >= self.config.replan_period_s
         t_r = time.perf_counter()
         if due:
             cause = None
             if self._stuck >= self.config.blocked_cycles_to_replan:
                 cause = f"local planner blocked for {self._stuck} cycles"
-            elif self.reference_blocked(pose):
-                cause = "reference blocked in the costmap"
+            elif t - self._last_check_t >= 0.5 * self.config.replan_period_s:
+                self._last_check_t = t
+                if self.reference_blocked(pose):
+                    cause = "reference blocked in the costmap"
             if cause is not None:
                 if self.replan(pose, t, cause):
                     replanned = True
