@@ -70,7 +70,7 @@ def test_incremental_distance_field_equals_a_full_recompute() -> None:
     cam = np.array([4.0, 3.0])
     for k in range(25):
         pts = rng.uniform([1, 1], [7, 5], (rng.integers(1, 6), 2))
-        pts = np.vstack([pts, pts + [0.0, 0.04]])  # pairs survive the denoise, singles do not
+        pts = np.vstack([pts, pts + np.array([0.0, 0.04])])  # pairs survive the denoise, singles do not
         frame = hits(cam, pts) if k % 3 else free_rays(cam, rng.uniform([1, 1], [7, 5], (40, 2)))
         cm.update(frame, cam)
         # the denoised credible set, updated inside the frame's box only, equals a whole-window pass
