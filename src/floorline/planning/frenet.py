@@ -66,7 +66,7 @@ def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndar
     if np.any(active):
         a, b, ta = lo[active], hi[active], t[active]
         pxa, pya = px[active], py[active]
-        tol = 1e-13 * max(1.0, float(tt[-1]))
+        tol = 1e-10 * max(1.0, float(tt[-1]))  # 0.1 nm per metre of line: far below any use
         for _ in range(iterations):
             f, fp = grad(ta, pxa, pya)
             a = np.where(f < 0.0, ta, a)
