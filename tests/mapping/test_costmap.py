@@ -74,7 +74,9 @@ def test_incremental_distance_field_equals_a_full_recompute() -> None:
         frame = hits(cam, pts) if k % 3 else free_rays(cam, rng.uniform([1, 1], [7, 5], (40, 2)))
         cm.update(frame, cam)
         # the denoised credible set, updated inside the frame's box only, equals a whole-window pass
-        np.testing.assert_array_equal(cm._credible, cm._denoise(cm.obstacles.credible_mask()))
+        np.testing.assert_array_equal(
+            cm._credible, cm._denoise(cm.obstacles.credible_mask(), cm.obstacles.logodds)
+        )
         full = ndimage.distance_transform_edt(~cm._credible) * cm.resolution if cm._credible.any() else None
         expect = np.full(cm._credible.shape, cm.config.max_distance_m) if full is None else np.minimum(
             full, cm.config.max_distance_m)  # fmt: skip
@@ -91,6 +93,11 @@ def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:
     assert not out[2, 2] and out[6, 6] and out[6, 7] and out[0, 9] and out[1, 8]
     cm3 = room_costmap(denoise_min_group=3)
     assert not cm3._denoise(raw).any()
+    # a cell seen again and again (log-odds at the keep level) stays even alone: a thin post
+    lo = np.where(raw, 1.0, 0.0)
+    lo[2, 2] = cm.config.denoise_keep_logodds
+    kept = cm._denoise(raw, lo)
+    assert kept[2, 2] and kept[6, 6]
 
 
 def test_inflation_cost_closed_form() -> None:

@@ -13,7 +13,10 @@ extent of the prior map):
    keeping what overlaps; what falls outside is forgotten (an obstacle is seen again when the robot
    returns).
 3. **denoise**: credible cells with fewer than ``denoise_min_group`` cells in their 8-connected group
-   are dropped (Nav2's DenoiseLayer: single speckles from a mis-segmented pixel never block a door).
+   are dropped (Nav2's DenoiseLayer: single speckles from a mis-segmented pixel never block a door),
+   unless their log-odds has reached ``denoise_keep_logodds`` (off by default, as Nav2's purely
+   geometric filter; e.g. 2.5 keeps a cell seen again and again even alone: a thin post fills one
+   5 cm cell. Not yet chosen on train-split worlds, so not on by default).
 4. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
@@ -73,6 +76,7 @@ class CostmapConfig:
         cost_scaling: k of the exponential decay (1/m); Nav2's ``cost_scaling_factor``.
         max_distance_m: distance fields are capped here (m); must cover the local planner's d0.
         denoise_min_group: credible 8-connected groups smaller than this are dropped (1: off).
+        denoise_keep_logodds: ... unless a cell's log-odds is at least this (p ≈ 0.92 at 2.5; inf: off).
         occupancy: the obstacle layer's log-odds parameters (its resolution is ``resolution``).
     """
 
@@ -85,6 +89,7 @@ class CostmapConfig:
     cost_scaling: float = 3.0
     max_distance_m: float = 1.2
     denoise_min_group: int = 2
+    denoise_keep_logodds: float = math.inf
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
 
     def __post_init__(self) -> None:
@@ -291,19 +296,22 @@ class LayeredCostmap:
         )
         return UpdateStats(n_changed, recomputed, recentered)
 
-    def _denoise(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    def _denoise(
+        self, cred: NDArray[np.bool_], logodds: NDArray[np.float64] | None = None
+    ) -> NDArray[np.bool_]:
         k = self.config.denoise_min_group
         if k <= 1 or not cred.any():
             return cred
+        strong = cred & (logodds >= self.config.denoise_keep_logodds) if logodds is not None else False
         if k == 2:
             # An isolated cell has no credible 8-neighbour: a 3×3 box count of 1 is the cell itself.
             count = ndimage.uniform_filter(cred.astype(np.float32), size=3, mode="constant") * 9.0
-            return cred & (count > 1.5)
+            return (cred & (count > 1.5)) | strong
         labels, n = ndimage.label(cred, structure=np.ones((3, 3), dtype=bool))
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
         keep = sizes >= k
         keep[0] = False
-        return keep[labels]
+        return keep[labels] | strong
 
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
         """Recompute the obstacle distance field in ``box`` (window rows/cols, inclusive) grown by the
