@@ -35,7 +35,7 @@ from floorline.geometry.transforms import wrap_angle
 from floorline.mapping.occupancy import OccupancyGrid
 from floorline.mapping.prior_map import PriorMap
 from floorline.navigation.metrics import shortest_path_length, spl
-from floorline.navigation.stack import Event, NavigationStack, StackConfig
+from floorline.navigation.stack import Event, NavigationStack, StackConfig, StepInfo
 from floorline.perception.modes import Observation, Perception, make_perception
 from floorline.planning.local_planner import LocalPlan
 from floorline.planning.reference_line import ReferenceLine
@@ -103,26 +103,28 @@ class EpisodeConfig:
 
 @dataclass(frozen=True)
 class CycleRecord:
-    """One camera-rate cycle. Poses (x, y, yaw) in the map frame (m, rad); times in ms."""
+    """One camera-rate cycle. Poses (x, y, yaw) in the map frame (m, rad); times in ms.
+
+    ``step`` is what the stack reported (:class:`~floorline.navigation.stack.StepInfo`: state,
+    behaviour, plan status, stage times, QP iterations); its fields read as the record's own
+    (``record.costmap_ms``).
+    """
 
     t: float
     pose: tuple[float, float, float]
     belief: tuple[float, float, float]
-    state: str
-    behavior: str | None
-    plan_status: str
     perception_ms: float
-    costmap_ms: float
-    replan_ms: float
-    plan_ms: float
-    total_ms: float
-    rough_path_ms: float
-    bounds_ms: float
-    qp_ms: float
-    qp_iterations: int
-    replanned: bool
+    step: StepInfo
     plan_clearance_m: float | None
     note: str | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        # only called for names the record itself lacks: the stack's step fields (guarded so that
+        # copying or unpickling, which probe before ``step`` exists, never recurse)
+        step = self.__dict__.get("step")
+        if name.startswith("__") or step is None:
+            raise AttributeError(name)
+        return getattr(step, name)
 
 
 @dataclass
@@ -322,19 +324,8 @@ class EpisodeRunner:
                     t=t,
                     pose=tuple(float(v) for v in pose_true),  # type: ignore[arg-type]
                     belief=tuple(float(v) for v in belief),  # type: ignore[arg-type]
-                    state=info.state,
-                    behavior=info.behavior,
-                    plan_status=info.plan_status,
                     perception_ms=float(perception_ms),
-                    costmap_ms=info.costmap_ms,
-                    replan_ms=info.replan_ms,
-                    plan_ms=info.plan_ms,
-                    total_ms=info.total_ms,
-                    rough_path_ms=info.rough_path_ms,
-                    bounds_ms=info.bounds_ms,
-                    qp_ms=info.qp_ms,
-                    qp_iterations=info.qp_iterations,
-                    replanned=info.replanned,
+                    step=info,
                     plan_clearance_m=plan_clear,
                     note=obs.note if obs is not None else "no observation",
                 )

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from floorline.worlds.schema import Floor, Lighting, Obstacle, Walls, World, placement_problem, validate_world
+from floorline.worlds.schema import Obstacle, Walls, World, placement_problem, validate_world
 from floorline.worlds.textures import textures_for_split
 
 #: Side of one cellular-automaton cell (m): one post per filled cell.
@@ -98,6 +98,7 @@ def try_generate_field(
         _Raster,
         _u,
         _write_atomic,
+        floor_and_lighting,
         path_exists,
     )
 
@@ -112,20 +113,7 @@ def try_generate_field(
         texture=wall_texs[int(rng.integers(len(wall_texs)))],
         segments=((0.0, 0.0, W, 0.0), (W, 0.0, W, H), (W, H, 0.0, H), (0.0, H, 0.0, 0.0)),
     )
-    floor = Floor(texture=floors[int(rng.integers(len(floors)))], tile_m=_u(rng, 0.5, 2.0))
-    az = float(rng.uniform(0, 2 * math.pi))
-    el = float(rng.uniform(0.6, 1.35))
-    lighting = Lighting(
-        direction=(
-            round(math.cos(az) * math.cos(el), 3),
-            round(math.sin(az) * math.cos(el), 3),
-            round(math.sin(el), 3),
-        ),
-        ambient=_u(rng, 0.25, 0.6),
-        diffuse=_u(rng, 0.4, 0.8),
-        specular=_u(rng, 0.0, 0.3),
-        shadows=bool(rng.uniform() < 0.7),
-    )
+    floor, lighting = floor_and_lighting(rng, floors)
 
     # start and goal at the two short ends
     half_t = thickness / 2

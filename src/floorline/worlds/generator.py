@@ -29,6 +29,7 @@ import itertools
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -441,6 +442,26 @@ def generated_asset_dir(name: str) -> Path:
 # ----------------------------------------------------------------------------------------------
 # objects
 # ----------------------------------------------------------------------------------------------
+def floor_and_lighting(rng: np.random.Generator, floors: Sequence[str]) -> tuple[Floor, Lighting]:
+    """A floor of one of ``floors`` (tile 0.5–2 m) and a random sun (elevation 34–77°) and light
+    levels; draws from ``rng`` in a fixed order (the same seed gives the same world)."""
+    floor = Floor(texture=floors[int(rng.integers(len(floors)))], tile_m=_u(rng, 0.5, 2.0))
+    az = float(rng.uniform(0, 2 * math.pi))
+    el = float(rng.uniform(0.6, 1.35))
+    lighting = Lighting(
+        direction=(
+            round(math.cos(az) * math.cos(el), 3),
+            round(math.sin(az) * math.cos(el), 3),
+            round(math.sin(el), 3),
+        ),
+        ambient=_u(rng, 0.25, 0.6),
+        diffuse=_u(rng, 0.4, 0.8),
+        specular=_u(rng, 0.0, 0.3),
+        shadows=bool(rng.uniform() < 0.7),
+    )
+    return floor, lighting
+
+
 def _u(rng: np.random.Generator, a: float, b: float, nd: int = 2) -> float:
     """Uniform in [a, b]; an empty range (a room narrower than the margins) gives its midpoint."""
     if b < a:
@@ -556,20 +577,7 @@ def _try_generate(
         texture=wall_texs[int(rng.integers(len(wall_texs)))],
         segments=tuple(lay.segments()),
     )
-    floor = Floor(texture=floors[int(rng.integers(len(floors)))], tile_m=_u(rng, 0.5, 2.0))
-    az = float(rng.uniform(0, 2 * math.pi))
-    el = float(rng.uniform(0.6, 1.35))
-    lighting = Lighting(
-        direction=(
-            round(math.cos(az) * math.cos(el), 3),
-            round(math.sin(az) * math.cos(el), 3),
-            round(math.sin(el), 3),
-        ),
-        ambient=_u(rng, 0.25, 0.6),
-        diffuse=_u(rng, 0.4, 0.8),
-        specular=_u(rng, 0.0, 0.3),
-        shadows=bool(rng.uniform() < 0.7),
-    )
+    floor, lighting = floor_and_lighting(rng, floors)
 
     source = generated_asset_dir(name) / f"{name}.yaml"
     base = source.parent
