@@ -414,6 +414,36 @@ def _(good, d):
     return _import(good, good["bag"], d, "--tolerance", "0"), "--tolerance"
 
 
+@case("navigate-faults-unknown-preset")
+def _(good, d):
+    return ["navigate", good["world"], "--mode", "lidar", "--faults", "meteor"], "meteor"
+
+
+@case("navigate-faults-bad-probability")
+def _(good, d):
+    spec = _write(d / "f.yaml", "camera:\n  drop_prob: 1.5\n")
+    return ["navigate", good["world"], "--mode", "lidar", "--faults", spec], "drop_prob"
+
+
+@case("bench-styles-repeated")
+def _(good, d):
+    return ["bench", "navigation", "--styles", "office,,office", "--modes", "lidar"], "--styles"
+
+
+@case("bench-styles-unknown")
+def _(good, d):
+    return ["bench", "navigation", "--styles", "office,castle", "--modes", "lidar"], "castle"
+
+
+@case("navigate-walled-off-goal")
+def _(good, d):
+    segs = [[0, 0, 8, 0], [8, 0, 8, 4], [8, 4, 0, 4], [0, 4, 0, 0], [4, 0, 4, 4]]
+    w = _write(d / "walled.yaml", json.dumps({
+        "name": "walled", "walls": {"height": 1.5, "thickness": 0.1, "texture": "plaster", "segments": segs},
+        "floor": {"texture": "wood", "tile_m": 1.0}, "start": [1, 2, 0], "goal": [7, 2]}))  # fmt: skip
+    return ["navigate", w, "--mode", "lidar"], "walled.yaml"
+
+
 def test_corpus_is_large_enough():
     assert len(CASES) >= 40
 
