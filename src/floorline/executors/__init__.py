@@ -22,6 +22,7 @@ Back ends (:func:`make_executor`):
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -61,7 +62,7 @@ class TaskOutcome:
         return self.failure is None
 
 
-class Executor:
+class Executor(abc.ABC):
     """Runs ``fn(spec)`` for many specs; subclasses implement :meth:`_run`.
 
     Use as a context manager (or call :meth:`close`) so worker processes and Ray connections that the
@@ -111,10 +112,11 @@ class Executor:
         finally:
             bar.close()
 
+    @abc.abstractmethod
     def _run(self, fn: Callable[[Any], Any], specs: list[Any]) -> Iterator[TaskOutcome]:
-        raise NotImplementedError
+        """Yield one outcome per spec as its task finishes (the back end's own loop)."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027  (a no-op default: back ends without resources keep it)
         """Release what the executor started (idempotent)."""
 
     def __enter__(self) -> Executor:

@@ -84,7 +84,7 @@ class _Worker:
         if self.proc.is_alive() and self.task is None:
             try:
                 self.conn.send(None)
-            except (OSError, BrokenPipeError):
+            except (OSError, BrokenPipeError):  # the worker is already gone: nothing to tell it
                 pass
             self.proc.join(timeout)
         if self.proc.is_alive():

@@ -23,6 +23,7 @@ Every behaviour is a small state machine driven by the stack: ``start(pose, t)``
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 
@@ -97,7 +98,7 @@ class RecoveryConfig:
     time_limit_s: float = 12.0
 
 
-class Behavior:
+class Behavior(abc.ABC):
     """Base of the timed recovery behaviours."""
 
     name = "behavior"
@@ -114,8 +115,9 @@ class Behavior:
     def timed_out(self, t: float) -> bool:
         return t - self._t0 > self.config.time_limit_s
 
+    @abc.abstractmethod
     def command(self, pose: NDArray[np.float64], t: float) -> tuple[float, float] | None:
-        raise NotImplementedError
+        """(v, ω) in m/s and rad/s for the believed ``pose`` at time ``t`` (s); None once finished."""
 
 
 class Spin(Behavior):

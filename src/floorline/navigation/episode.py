@@ -435,20 +435,21 @@ class EpisodeRunner:
         robot = sim.pose()[:2]
         if bool(np.any(np.hypot(*(false_pts - robot).T) <= 1.5)):
             return True
-        try:
-            plan_on_costmap(cm, robot, self.goal)
+
+        def has_route(costmap: Any) -> bool:
+            try:
+                plan_on_costmap(costmap, robot, self.goal)
+            except NoRouteError:
+                return False
+            return True
+
+        if has_route(cm):
             return False
-        except NoRouteError:
-            pass
         clean = copy.deepcopy(cm)
         r, c = clean.obstacles.cell_of(false_pts)
         clean.obstacles.logodds[r, c] = 0.0
         clean.update(None, robot)
-        try:
-            plan_on_costmap(clean, robot, self.goal)
-        except NoRouteError:
-            return False
-        return True
+        return has_route(clean)
 
     def shortest_path(self, sim: SimulatorLike) -> float:
         """Shortest collision-free path (m) in the true world (every obstacle present) to the success
