@@ -83,6 +83,81 @@ def test_incremental_distance_field_equals_a_full_recompute() -> None:
         np.testing.assert_allclose(cm._dyn_dist, expect, atol=1e-5)
 
 
+def _brute_padded(cred: np.ndarray, res: float, cfg: CostmapConfig) -> np.ndarray:
+    """Independent truth for the padded field: every credible cell's distance, thin ones (counted by
+    brute force over the square neighbourhood) less the pad, floored at 0, capped."""
+    k = max(1, round(0.5 * cfg.thin_window_m / res))
+    rows, cols = np.nonzero(cred)
+    ny, nx = cred.shape
+    rr, cc = np.mgrid[0:ny, 0:nx]
+    out = np.full(cred.shape, cfg.max_distance_m)
+    for r, c in zip(rows, cols, strict=True):
+        n = int(cred[max(r - k, 0) : r + k + 1, max(c - k, 0) : c + k + 1].sum())
+        d = np.hypot(rr - r, cc - c) * res
+        if n <= cfg.thin_max_cells:
+            d = np.maximum(d - cfg.thin_pad_m, 0.0)
+        out = np.minimum(out, d)
+    return out
+
+
+def test_thin_returns_are_padded_and_walls_are_not() -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12)
+    cam = np.array([2.0, 3.0])
+    pole = np.array([[4.0, 3.0]])
+    wall = np.column_stack([np.full(20, 3.0), np.linspace(4.0, 5.0, 20)])  # 1 m of wall: not thin
+    for _ in range(6):
+        cm.update(hits(cam, np.vstack([pole, wall])), cam)
+    # the pole's cell centre, and the closed form beyond it: clearance = distance − pad
+    (pr, pc) = (int(v[0]) for v in cm.obstacles.cell_of(pole))
+    centre = cm.obstacles.cell_centers(np.array([pr]), np.array([pc]))[0]
+    for dx in (0.3, 0.5, 0.8):
+        q = centre + np.array([0.0, -dx])
+        assert cm.obstacle_clearance(q[None])[0] == pytest.approx(dx - 0.12, abs=1e-4)
+    # next to the wall, the plain distance
+    q = np.array([[3.0 - 0.5, 4.5]])
+    wall_pts = cm.credible_points()
+    wall_pts = wall_pts[wall_pts[:, 1] > 3.5]
+    truth = float(np.min(np.hypot(*(wall_pts - q[0]).T)))
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=0.03)
+    # off by default: the same pole is an unpadded cell for the camera modes
+    plain = room_costmap(denoise_min_group=1)
+    for _ in range(6):
+        plain.update(hits(cam, pole), cam)
+    assert plain.obstacle_clearance((centre + np.array([0.0, -0.5]))[None])[0] == pytest.approx(0.5, abs=1e-4)
+
+
+def test_incremental_padded_field_equals_a_brute_force_recompute() -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6)
+    rng = np.random.default_rng(5)
+    cam = np.array([4.0, 3.0])
+    for k in range(12):
+        pts = rng.uniform([2, 1.5], [6, 4.5], (rng.integers(1, 5), 2))
+        if k % 2:  # a short wall now and then, so that cells change between thin and not thin
+            x0 = rng.uniform(2, 5)
+            pts = np.vstack([pts, np.column_stack([np.linspace(x0, x0 + 0.4, 9), np.full(9, pts[0, 1])])])
+        frame = hits(cam, pts) if k % 4 != 3 else free_rays(cam, rng.uniform([2, 1.5], [6, 4.5], (60, 2)))
+        for _ in range(3):  # a cell needs a few hits to become credible
+            cm.update(frame, cam)
+    # the window here is 14 m over an 8 × 6 m room; compare where the room's cells are
+    r, c = np.nonzero(cm._credible)
+    r0, r1, c0, c1 = r.min() - 15, r.max() + 16, c.min() - 15, c.max() + 16
+    sub = cm._credible[r0:r1, c0:c1]
+    np.testing.assert_allclose(
+        cm._dyn_dist[r0:r1, c0:c1], _brute_padded(sub, cm.resolution, cm.config), atol=1e-5
+    )
+
+
+def test_lidar_configures_its_obstacle_layer_and_cameras_do_not() -> None:
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+
+    base = CostmapConfig()
+    lidar = make_perception("lidar", RigConfig()).costmap_config(base)
+    assert lidar.denoise_min_group == 1 and lidar.thin_pad_m > 0
+    oracle = make_perception("oracle", RigConfig()).costmap_config(base)
+    assert oracle == base
+
+
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:
     cm = room_costmap(denoise_min_group=2)
     raw = np.zeros((10, 10), bool)

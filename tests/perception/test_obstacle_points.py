@@ -86,3 +86,32 @@ def test_mask_to_map_end_to_end():
 def test_bad_mask_is_an_input_error():
     with pytest.raises(InputError, match="mask"):
         frame_obstacles(np.ones((4, 4, 3), dtype=np.uint8), RIG, POSE)
+
+
+@pytest.mark.parametrize("z_o", [0.05, 0.12])
+def test_overhang_height_puts_the_obstacle_where_its_junction_ray_is_that_high(z_o: float) -> None:
+    """Independent truth: the 3D point (end_xy, z_o) must project back onto the junction pixel row."""
+    mask = synthetic_mask(RIG, POSE, wall_x=3.0)
+    plain = frame_obstacles(mask, RIG, POSE, max_range_m=5.0)
+    fo = frame_obstacles(mask, RIG, POSE, max_range_m=5.0, overhang_height_m=z_o)
+    obs = fo.is_obstacle
+    assert np.array_equal(obs, plain.is_obstacle) and obs.any()
+    h = RIG.camera.T_base_optical()[2, 3]
+    np.testing.assert_allclose(fo.dist[obs], plain.dist[obs] * (1 - z_o / h), rtol=1e-9)
+    # project (end_xy, z_o) into the camera: same image row as the floor junction (v = key row + 0.5)
+    T = pose2d_to_T(POSE) @ RIG.camera.T_base_optical()
+    world = np.column_stack([fo.end_xy[obs], np.full(obs.sum(), z_o), np.ones(obs.sum())])
+    cam_pts = (np.linalg.inv(T) @ world.T).T[:, :3]
+    uv, ok = RIG.camera.model().project(cam_pts)
+    world0 = np.column_stack([plain.end_xy[obs], np.zeros(obs.sum()), np.ones(obs.sum())])
+    uv0, _ = RIG.camera.model().project((np.linalg.inv(T) @ world0.T).T[:, :3])
+    assert ok.all()
+    np.testing.assert_allclose(uv[:, 1], uv0[:, 1], atol=1e-6)
+    # free rays are untouched
+    np.testing.assert_allclose(fo.dist[~obs], plain.dist[~obs])
+
+
+def test_overhang_height_must_be_below_the_camera() -> None:
+    mask = synthetic_mask(RIG, POSE, wall_x=3.0)
+    with pytest.raises(InputError, match="overhang_height_m"):
+        frame_obstacles(mask, RIG, POSE, overhang_height_m=RIG.camera.height_m)

@@ -95,3 +95,40 @@ def test_start_inside_a_lethal_zone_can_still_leave() -> None:
     cm = costmap_with_wall(1.0, 3.0)
     path = plan_on_costmap(cm, (3.8, 2.0), (7.0, 2.0))  # 0.15 m from the wall's face: inside lethal
     assert path.reference.length > 3.0
+
+
+_CRASH_GRID = """
+import sys
+import numpy as np, pyastar2d
+from floorline.planning.costmap_planner import quantize_weights
+rng = np.random.default_rng(2)
+for trial in range(49):  # trial 48 of this stream made pyastar2d 1.1.4 segfault with raw float weights
+    c = rng.random((400, 400)).astype(np.float32)
+    w = (1.0 + 3.0 * c**3).astype(np.float32)
+    w[rng.random((400, 400)) < 0.05] = np.inf
+    s = tuple(int(v) for v in rng.integers(0, 400, 2)); g = tuple(int(v) for v in rng.integers(0, 400, 2))
+    w[s] = 1; w[g] = 1
+if sys.argv[1] == "quantized":
+    w = quantize_weights(w)
+p = pyastar2d.astar_path(w, s, g, allow_diagonal=True)
+d = np.abs(np.diff(p, axis=0)).max(axis=1)
+assert tuple(p[0]) == s and tuple(p[-1]) == g and d.max() == 1 and d.min() == 1
+print("route", len(p))
+"""
+
+
+def test_quantized_weights_keep_pyastar2d_from_crashing() -> None:
+    """pyastar2d stores path lengths at push time; float32 rounding can put them out of step with the
+    predecessor chain and its walk then reads past the start. Quantized weights add exactly."""
+    import subprocess
+    import sys
+
+    from floorline.planning.costmap_planner import WEIGHT_QUANTUM, quantize_weights
+
+    w = quantize_weights(np.array([1.0, 1.0 + 1e-4, 2.71828, np.inf]))
+    assert np.isinf(w[3]) and np.all(w[:3] * WEIGHT_QUANTUM == np.round(w[:3] * WEIGHT_QUANTUM))
+    out = subprocess.run(
+        [sys.executable, "-c", _CRASH_GRID, "quantized"], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("route")

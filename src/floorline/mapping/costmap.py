@@ -17,7 +17,13 @@ extent of the prior map):
    unless their log-odds has reached ``denoise_keep_logodds`` (off by default, as Nav2's purely
    geometric filter; e.g. 2.5 keeps a cell seen again and again even alone: a thin post fills one
    5 cm cell. Not yet chosen on train-split worlds, so not on by default).
-4. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
+4. **thin-obstacle padding** (off by default; the lidar turns it on): a planar scan cuts an object
+   at one height, and a credible cell with at most ``thin_max_cells`` credible cells within
+   ``thin_window_m`` is most likely a *pole* (a floor lamp's, a coat stand's, a pedestal table's),
+   whose base lies below the scan plane and reaches farther than the pole. Such cells count as
+   discs of ``thin_pad_m``: their distance field is ``max(d_thin − thin_pad_m, 0)``. A camera sees
+   the floor junction, the base itself, so camera modes leave this off.
+5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
 
@@ -77,6 +83,11 @@ class CostmapConfig:
         max_distance_m: distance fields are capped here (m); must cover the local planner's d0.
         denoise_min_group: credible 8-connected groups smaller than this are dropped (1: off).
         denoise_keep_logodds: ... unless a cell's log-odds is at least this (p ≈ 0.92 at 2.5; inf: off).
+        thin_pad_m: a thin credible cell (see the module docstring) counts as a disc of this radius
+            (m); 0: off.
+        thin_max_cells: a credible cell is thin when at most this many credible cells (itself
+            included) lie in the square of side ``thin_window_m`` around it.
+        thin_window_m: side of that square (m).
         occupancy: the obstacle layer's log-odds parameters (its resolution is ``resolution``).
     """
 
@@ -90,6 +101,9 @@ class CostmapConfig:
     max_distance_m: float = 1.2
     denoise_min_group: int = 2
     denoise_keep_logodds: float = math.inf
+    thin_pad_m: float = 0.0
+    thin_max_cells: int = 2
+    thin_window_m: float = 0.35
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
 
     def __post_init__(self) -> None:
@@ -103,6 +117,13 @@ class CostmapConfig:
             (self.cost_scaling > 0, "cost_scaling", "must be positive"),
             (self.max_distance_m > self.lethal_radius_m, "max_distance_m", "must exceed the lethal radius"),
             (self.denoise_min_group >= 1, "denoise_min_group", "must be >= 1"),
+            (0 <= self.thin_pad_m < self.max_distance_m, "thin_pad_m", "must be in [0, max_distance_m)"),
+            (self.thin_max_cells >= 1, "thin_max_cells", "must be >= 1"),
+            (
+                self.thin_window_m > 0 and math.isfinite(self.thin_window_m),
+                "thin_window_m",
+                "must be positive",
+            ),
         )
         for ok, name, why in checks:
             if not ok:
@@ -313,22 +334,50 @@ class LayeredCostmap:
         keep[0] = False
         return keep[labels] | strong
 
+    def _thin_half_cells(self) -> int:
+        """Half side (cells) of the thin-cell neighbourhood; 0 when padding is off."""
+        cfg = self.config
+        if cfg.thin_pad_m <= 0:
+            return 0
+        return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
+
+    def _distance(self, cred: NDArray[np.bool_]) -> NDArray[np.float32]:
+        """Capped distance field of a block of credible cells, thin cells padded (module docstring)."""
+        cfg = self.config
+        cap = cfg.max_distance_m
+        d = _capped_edt(cred, self.resolution, cap)
+        k = self._thin_half_cells()
+        if k == 0 or not cred.any():
+            return d
+        side = 2 * k + 1
+        count = ndimage.uniform_filter(cred.astype(np.float32), size=side, mode="constant") * side * side
+        thin = cred & (count < cfg.thin_max_cells + 0.5)
+        if thin.any():
+            # Distances to thin cells are taken up to cap + pad, so that after padding they still
+            # reach the cap; then each thin cell acts as a disc of ``thin_pad_m``.
+            d_thin = _capped_edt(thin, self.resolution, cap + cfg.thin_pad_m)
+            np.minimum(d, np.maximum(d_thin - np.float32(cfg.thin_pad_m), np.float32(0.0)), out=d)
+        return d
+
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
         """Recompute the obstacle distance field in ``box`` (window rows/cols, inclusive) grown by the
         cap; ``None``: the whole window (after the window moved)."""
         n = self.window_cells
-        cap = self.config.max_distance_m
+        cfg = self.config
         if box is None:
-            self._dyn_dist = _capped_edt(self._credible, self.resolution, cap)
+            self._dyn_dist = self._distance(self._credible)
             return n * n
-        g = math.ceil(cap / self.resolution) + 1
+        # A changed cell can change the thin state of cells within k, and a source's influence
+        # reaches cap + pad: cells within g of the box can change, and read sources within 2g.
+        k = self._thin_half_cells()
+        g = math.ceil((cfg.max_distance_m + cfg.thin_pad_m) / self.resolution) + 1 + k
         r0, r1, c0, c1 = box
         inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))
         outer = (
             slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1),
             slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1),
         )
-        d = _capped_edt(self._credible[outer], self.resolution, cap)
+        d = self._distance(self._credible[outer])
         ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
         ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
         self._dyn_dist[inner] = d[ir, ic]

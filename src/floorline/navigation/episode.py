@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from floorline.errors import InputError
 from floorline.geometry.transforms import wrap_angle
+from floorline.mapping.costmap import CostmapConfig
 from floorline.mapping.occupancy import OccupancyGrid
 from floorline.mapping.prior_map import PriorMap
 from floorline.navigation.metrics import shortest_path_length, spl
@@ -248,6 +249,13 @@ class EpisodeRunner:
         stack_cfg = replace(
             stack_cfg, goal_tolerance_m=0.5 * min(stack_cfg.goal_tolerance_m, self.config.goal_tolerance_m)
         )
+        # Each sensor configures its obstacle layer (Nav2: per observation source).
+        base_cm = (
+            stack_cfg.costmap
+            if stack_cfg.costmap is not None
+            else CostmapConfig(robot_radius_m=rig.robot.radius_m)
+        )
+        stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import abc
 import time
-from dataclasses import dataclass
-from typing import Any, Protocol
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +27,9 @@ from floorline.labeling.ground_truth import ground_truth_mask
 from floorline.perception.errors import PerceptionInputError
 from floorline.perception.obstacle_points import FrameObstacles, frame_obstacles
 from floorline.rig import RigConfig
+
+if TYPE_CHECKING:
+    from floorline.mapping.costmap import CostmapConfig
 
 MODES = ("model", "classic", "oracle", "lidar", "blind")
 
@@ -69,19 +72,33 @@ class Perception(abc.ABC):
     name = "base"
     uses_camera = False
 
-    def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2) -> None:
+    #: Camera modes place an obstacle where its junction ray is this high (m) above the floor, for
+    #: objects that overhang their floor contact (``frame_obstacles``' ``overhang_height_m``; chosen on
+    #: train-split worlds, BENCHMARKS.md).
+    overhang_height_m = 0.0
+
+    def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
+                 overhang_height_m: float | None = None) -> None:  # fmt: skip
         self.rig = rig
         self.max_range_m = max_range_m
         self.column_step = column_step
+        if overhang_height_m is not None:
+            self.overhang_height_m = float(overhang_height_m)
 
     @abc.abstractmethod
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
         """One perception cycle from ``source`` with the robot believed at ``pose`` (x, y, yaw)."""
 
+    def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
+        """The costmap settings this sensor needs, from ``base`` (as Nav2 configures its obstacle
+        layers per observation source). Camera modes keep ``base``."""
+        return base
+
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
         return frame_obstacles(
-            mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step
-        )
+            mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step,
+            overhang_height_m=self.overhang_height_m,
+        )  # fmt: skip
 
 
 def _bad_frame(rgb: NDArray[np.uint8] | None) -> str | None:
@@ -178,6 +195,12 @@ class LidarPerception(Perception):
     """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
 
     name = "lidar"
+    #: A lidar return is a surface, not a mis-segmented pixel, and a thin pole fills one 5 cm cell:
+    #: no denoise (train split, 12 worlds: 11/12 without against 10/12 with; BENCHMARKS.md).
+    denoise_min_group = 1
+    #: A thin return is padded to a disc of this radius (m) for the base the scan plane cannot see
+    #: (chosen on train-split worlds; BENCHMARKS.md).
+    thin_pad_m = 0.12
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
         kw.setdefault("max_range_m", rig.lidar.range_max_m)
@@ -212,6 +235,10 @@ class LidarPerception(Perception):
             max_range_m=self.max_range_m,
         )
         return Observation(rays, ms=(time.perf_counter() - t0) * 1e3, note=note)
+
+    def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
+        """A planar scan: no denoise, thin returns padded (see the class attributes)."""
+        return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m)
 
 
 class BlindPerception(Perception):

@@ -80,6 +80,7 @@ def frame_obstacles(
     max_range_m: float = DEFAULT_MAX_RANGE_M,
     column_step: int = 1,
     undistort: bool | None = None,
+    overhang_height_m: float = 0.0,
 ) -> FrameObstacles:
     """Rays of a drivable mask (H×W uint8, 1 = drivable) seen from robot ``pose`` (x, y, yaw).
 
@@ -91,6 +92,13 @@ def frame_obstacles(
             and miss rays stop there.
         column_step: keep every k-th column (0, k, 2k, ...).
         undistort: treat mask pixels as raw (distorted) pixels; default: when the camera has distortion.
+        overhang_height_m: place each obstacle where its junction ray passes this height (m) above
+            the floor instead of where it meets the floor. A ball, a rock or a seat overhangs its
+            floor contact: the lowest pixel of its outline is a point of its surface at some height
+            z, and the floor seen just below that pixel lies *behind* the surface by ``dist · z / h``
+            (h: the optical centre's height; similar triangles along the ray). The point at height z
+            is at ``dist · (1 − z / h)``: exact for objects whose outline's lowest point is at most
+            this high, conservative for the rest (a wall base: ``z = 0``). 0: the floor junction.
     """
     m = np.asarray(mask)
     if m.ndim != 2:
@@ -99,6 +107,11 @@ def frame_obstacles(
         raise InputError(f"must be positive, got {max_range_m}", field="max_range_m")
     if int(column_step) < 1:
         raise InputError(f"must be >= 1, got {column_step}", field="column_step")
+    if not (0.0 <= overhang_height_m < rig.camera.height_m):
+        raise InputError(
+            f"must be in [0, camera height {rig.camera.height_m}), got {overhang_height_m}",
+            field="overhang_height_m",
+        )
     h, w = m.shape
     camera: PinholeCamera = rig.camera.model()
     if (camera.width, camera.height) != (w, h):
@@ -127,6 +140,9 @@ def frame_obstacles(
     dist_floor = np.where(valid, np.hypot(pts[:, 0] - origin[0], pts[:, 1] - origin[1]), np.inf)
 
     is_obstacle = has & valid & (dist_floor <= max_range_m)
+    if overhang_height_m > 0 and origin[2] > overhang_height_m:
+        # the junction ray at height z_o (similar triangles from the optical centre's height)
+        dist_floor = np.where(is_obstacle, dist_floor * (1.0 - overhang_height_m / origin[2]), dist_floor)
     dist = np.minimum(dist_floor, max_range_m)
     end_xy = camera_xy + dist[:, None] * unit
     # A ray pointing straight up/down has no horizontal direction: it sees nothing of the floor plane.

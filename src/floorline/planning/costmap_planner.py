@@ -69,11 +69,27 @@ class NoRouteError(PlanningError):
     """No route through non-lethal costmap cells joins the robot and the goal."""
 
 
+#: Step weights are rounded to multiples of 1/WEIGHT_QUANTUM. pyastar2d sums them in float32 and
+#: stores each node's path length when it is pushed; a rounding error that lets a node be reached
+#: more cheaply *after* it was expanded leaves those lengths out of step with the predecessor chain,
+#: and the chain walk then reads past the start (a segfault, reproduced on random 400×400 grids).
+#: Multiples of 1/64 no larger than ~4 add exactly in float32 up to a cost of 2^24/64 = 262,144, far
+#: beyond any route, so every comparison is exact and the Chebyshev heuristic stays consistent.
+WEIGHT_QUANTUM = 64.0
+
+
+def quantize_weights(w: NDArray[np.floating]) -> NDArray[np.float32]:
+    """Round finite step weights (≥ 1) to multiples of ``1 / WEIGHT_QUANTUM``; ∞ stays ∞ (lethal)."""
+    q = np.asarray(w, dtype=np.float64)
+    q = np.where(np.isfinite(q), np.round(q * WEIGHT_QUANTUM) / WEIGHT_QUANTUM, q)
+    return q.astype(np.float32)
+
+
 def _weights(costmap: LayeredCostmap, weight: float) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     clear = costmap.clearance_grid()
     cost = inflation_cost(clear, costmap.config)
-    w = (1.0 + weight * np.minimum(cost, MAX_NON_OBSTACLE).astype(np.float32) / MAX_NON_OBSTACLE).astype(
-        np.float32
+    w = quantize_weights(
+        1.0 + weight * np.minimum(cost, MAX_NON_OBSTACLE).astype(np.float64) / MAX_NON_OBSTACLE
     )
     w[cost == LETHAL] = np.inf
     return w, clear
@@ -126,7 +142,7 @@ def plan_on_costmap(
     win = (slice(max(sr - k, 0), min(sr + k + 1, ny)), slice(max(sc - k, 0), min(sc + k + 1, nx)))
     disc = (rr[win[0]] - sr) ** 2 + (cc[:, win[1]] - sc) ** 2 <= k * k
     sub = w[win]
-    sub[disc & ~np.isfinite(sub)] = 1.0 + cfg.cost_weight * 2.0
+    sub[disc & ~np.isfinite(sub)] = quantize_weights(np.array(1.0 + cfg.cost_weight * 2.0))
     if not np.isfinite(w[gr, gc]):
         kg = int(np.ceil(cfg.goal_snap_m / res))
         gw = (slice(max(gr - kg, 0), min(gr + kg + 1, ny)), slice(max(gc - kg, 0), min(gc + kg + 1, nx)))

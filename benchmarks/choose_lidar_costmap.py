@@ -1,0 +1,81 @@
+"""Choose the lidar's obstacle-layer settings on TRAIN-split worlds: denoise on/off and the
+thin-obstacle padding (``CostmapConfig.thin_pad_m``).
+
+A planar lidar cuts every object at 0.2 m. Where an object is wider above or below that plane than
+at it (a chair's seat over its legs, a lamp's base under its pole), the scan shows a thin return and
+the robot meets the object sooner than the map says. Train-split worlds have chairs and tables (thin
+legs under a wider seat or top) but no lamps, so the padding's cost (narrower gaps) and part of its
+benefit show here. No test-split world takes part.
+
+    python benchmarks/choose_lidar_costmap.py --worlds 24 --seed 9100 --workers 2 \
+        --out benchmarks/results/lidar-costmap-choice.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+STYLES = ("office", "home", "corridor", "field")
+#: (label, denoise_min_group, thin_pad_m)
+VARIANTS = (("denoise, no pad", 2, 0.0), ("no denoise, no pad", 1, 0.0), ("pad 0.08", 1, 0.08),
+            ("pad 0.12", 1, 0.12), ("pad 0.16", 1, 0.16))  # fmt: skip
+
+
+def run_one(args: tuple[str, int, str, int, float, float]) -> dict:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from floorline.navigation.episode import run_world
+    from floorline.perception.modes import LidarPerception
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    style, seed, label, group, pad, max_time = args
+    world = generate_world(style, seed, "train")
+    rig = RigConfig()
+    perception = LidarPerception(rig)
+    perception.denoise_min_group = group
+    perception.thin_pad_m = pad
+    res = run_world(world, rig, "lidar", max_time_s=max_time, seed=seed, perception=perception)
+    return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
+            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--worlds", type=int, default=24)
+    ap.add_argument("--seed", type=int, default=9100)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-time", type=float, default=90.0)
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, a.max_time)
+            for i in range(a.worlds) for lab, g, p in VARIANTS]  # fmt: skip
+    rows = []
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as pool:
+        for f in as_completed([pool.submit(run_one, j) for j in jobs]):
+            rows.append(f.result())
+            print(json.dumps(rows[-1]), flush=True)
+    table = {}
+    for lab, _, _ in VARIANTS:
+        rs = [r for r in rows if r["variant"] == lab]
+        table[lab] = {"episodes": len(rs), "success": sum(r["success"] for r in rs),
+                      "collisions": sum(r["collision"] for r in rs),
+                      "spl": round(sum(r["spl"] for r in rs) / len(rs), 3)}  # fmt: skip
+    best = max(table, key=lambda k: (table[k]["success"], -table[k]["collisions"], table[k]["spl"]))
+    out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "per_variant": table, "chosen": best,
+           "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
+    print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
+    if a.out:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = a.out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(out, indent=1))
+        tmp.replace(a.out)
+
+
+if __name__ == "__main__":
+    main()
