@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -147,15 +148,18 @@ def test_incremental_padded_field_equals_a_brute_force_recompute() -> None:
     )
 
 
-def test_lidar_configures_its_obstacle_layer_and_cameras_do_not() -> None:
-    from floorline.perception.modes import make_perception
+def test_each_sensor_configures_its_obstacle_layer() -> None:
+    from floorline.perception.modes import LidarPerception, make_perception
     from floorline.rig import RigConfig
 
     base = CostmapConfig()
-    lidar = make_perception("lidar", RigConfig()).costmap_config(base)
-    assert lidar.denoise_min_group == 1 and lidar.thin_pad_m > 0
-    oracle = make_perception("oracle", RigConfig()).costmap_config(base)
-    assert oracle == base
+    lidar = LidarPerception(RigConfig())
+    # the chosen defaults (train split): Nav2's denoise, no padding
+    assert lidar.costmap_config(base) == replace(base, denoise_min_group=2, thin_pad_m=0.0)
+    lidar.denoise_min_group, lidar.thin_pad_m = 1, 0.12
+    cfg = lidar.costmap_config(base)
+    assert cfg.denoise_min_group == 1 and cfg.thin_pad_m == 0.12
+    assert make_perception("oracle", RigConfig()).costmap_config(base) == base
 
 
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:

@@ -195,12 +195,12 @@ class LidarPerception(Perception):
     """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
 
     name = "lidar"
-    #: A lidar return is a surface, not a mis-segmented pixel, and a thin pole fills one 5 cm cell:
-    #: no denoise (train split, 12 worlds: 11/12 without against 10/12 with; BENCHMARKS.md).
-    denoise_min_group = 1
-    #: A thin return is padded to a disc of this radius (m) for the base the scan plane cannot see
-    #: (chosen on train-split worlds; BENCHMARKS.md).
-    thin_pad_m = 0.12
+    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on train-split
+    #: worlds (benchmarks/choose_lidar_costmap.py, 24 worlds): Nav2's denoise and no padding, 21/24
+    #: with 0 collisions, against 20/24 without denoise and 18–20/24 with 2 collisions for pads of
+    #: 0.08–0.16 m. The train split has no lamps, whose low bases a planar scan cannot see.
+    denoise_min_group = 2
+    thin_pad_m = 0.0
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
         kw.setdefault("max_range_m", rig.lidar.range_max_m)
