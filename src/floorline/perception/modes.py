@@ -72,9 +72,10 @@ class Perception(abc.ABC):
     name = "base"
     uses_camera = False
 
-    #: Camera modes place an obstacle where its junction ray is this high (m) above the floor, for
-    #: objects that overhang their floor contact (``frame_obstacles``' ``overhang_height_m``; chosen on
-    #: train-split worlds, BENCHMARKS.md).
+    #: Camera modes may place an obstacle where its junction ray is this high (m) above the floor, for
+    #: objects that overhang their floor contact (``frame_obstacles``' ``overhang_height_m``). Chosen
+    #: on 16 train-split worlds with ``oracle`` (benchmarks/choose_overhang_height.py): 0 reached 13/16,
+    #: 0.06 m 12/16, trading one collision for four blockages by the nearer, conservative cells.
     overhang_height_m = 0.0
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
