@@ -1,24 +1,57 @@
 #!/usr/bin/env bash
 # Rebuild the bundled default model (src/floorline/assets/default_model.onnx) with floorline's own
-# commands, on a 2-core CPU in well under 2 hours (measured: see src/floorline/assets/MODEL_CARD.md).
+# commands on a 2-core CPU, well under 2 hours (measured: see src/floorline/assets/MODEL_CARD.md).
 # Usage: scripts/train_default_model.sh [WORK_DIR]   (default: data/default-model)
+#
+# Round 4: the bundled model is the round-1 model *refreshed* on a more varied collection: a
+# fine-tune from the round-1 weights (L2-SP towards them) on the training worlds of the new
+# collection, kept only if it beats its base on the held-out training worlds' weak labels.
+#   BASE=...       the model to refresh (default: the round-1 model, from git history)
+#   FROM_SCRATCH=1 train a new model from scratch on the new collection instead (EPOCHS, default 16)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
 FL=.venv/bin/floorline
+PY=.venv/bin/python
 EPOCHS=${EPOCHS:-16}
+REFRESH_EPOCHS=${REFRESH_EPOCHS:-3}
 mkdir -p "$WORK"
 # 400 generated training worlds (train split: its own textures, colours and object kinds; office, home,
 # corridor and field in turn; per-world texture variants, texture roles swapped, distractors and floor
-# decals), 10 frames each;
-# many worlds with few frames each: every world draws its own texture tints, layouts and lighting
+# decals), 10 frames each: many worlds with few frames each
 [ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 400 --style office,home,corridor,field --seed 5000 --frames-per-world 10 \
     --split train --out "$WORK/train"
 # 10 unseen test-split worlds for the model card's figures (never used for training or selection)
 [ -f "$WORK/test/frames.jsonl" ] || $FL collect --generate 10 --style mixed --seed 1000 --frames-per-world 20 \
     --split test --out "$WORK/test"
-# weak labels only; validation = held-out training worlds (weak labels); best epoch by validation mIoU
-$FL train "$WORK/train" --model fast --epochs "$EPOCHS" --batch-size 16 --threads 2 --out "$WORK/run"
-$FL evaluate "$WORK/run" "$WORK/test" --against gt --json > "$WORK/test_metrics.json"
-$FL export "$WORK/run" --out src/floorline/assets/default_model.onnx
-echo "exported src/floorline/assets/default_model.onnx; test metrics in $WORK/test_metrics.json"
+if [ "${FROM_SCRATCH:-0}" = 1 ]; then
+    # weak labels only; validation = held-out training worlds (weak labels); best epoch by validation mIoU
+    $FL train "$WORK/train" --model fast --epochs "$EPOCHS" --batch-size 16 --threads 2 --out "$WORK/run"
+    CANDIDATE="$WORK/run"
+    BASE=${BASE:-default}
+    HELD="$WORK/run"
+else
+    BASE=${BASE:-$WORK/base.onnx}
+    # the round-1 model (16 epochs on --style mixed), as bundled until round 4
+    [ -f "$BASE" ] || git show d98a209:src/floorline/assets/default_model.onnx > "$BASE"
+    # the training worlds exactly as `floorline train` would hold them out (val_fraction 0.2, seed 0)
+    [ -f "$WORK/train320/frames.jsonl" ] || $PY scripts/split_dataset_worlds.py "$WORK/train" "$WORK/train320"
+    [ -f "$WORK/refresh/model.onnx" ] || $FL adapt "$WORK/train320" --base "$BASE" --epochs "$REFRESH_EPOCHS" \
+        --holdout 0.1 --threads 2 --out "$WORK/refresh"
+    CANDIDATE="$WORK/refresh/model.onnx"
+    HELD="$WORK/train320"
+fi
+# selection: the held-out training worlds, weak labels only (ground truth never selects)
+$PY benchmarks/compare_models_val.py "$WORK/train" "$HELD" "$BASE" "$CANDIDATE" --json-out "$WORK/selection.json"
+if ! $PY -c "import json,sys; m=json.load(open(sys.argv[1]))['models']; sys.exit(0 if m[sys.argv[3]]['miou'] > m[sys.argv[2]]['miou'] else 1)" \
+        "$WORK/selection.json" "$BASE" "$CANDIDATE"; then
+    echo "the candidate does not beat its base on the held-out worlds' weak labels: bundled model unchanged" >&2
+    exit 1
+fi
+$FL evaluate "$CANDIDATE" "$WORK/test" --against gt --json > "$WORK/test_metrics.json"
+if [ "${FROM_SCRATCH:-0}" = 1 ]; then
+    $FL export "$WORK/run" --out src/floorline/assets/default_model.onnx
+else
+    cp "$CANDIDATE" src/floorline/assets/default_model.onnx
+fi
+echo "exported src/floorline/assets/default_model.onnx; selection in $WORK/selection.json, test metrics in $WORK/test_metrics.json"
