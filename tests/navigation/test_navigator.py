@@ -29,6 +29,9 @@ def test_blind_robot_cannot_avoid_what_the_plan_lacks(room_box) -> None:
     world, rig = load_inputs(room_box, None)
     result = run_world(world, rig, "blind", max_time_s=40.0)
     assert result.collision and not result.success
+    # the referee names what was hit: the box on the straight line (obstacle 0), in the JSON too
+    assert result.collided_with == f"{world.obstacles[0].shape} #0"
+    assert result.summary()["collided_with"] == result.collided_with
 
 
 def test_blocked_route_triggers_global_replan_and_the_other_way(two_routes) -> None:

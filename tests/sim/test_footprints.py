@@ -71,3 +71,20 @@ def test_mesh_hull(tmp_path):
     np.testing.assert_allclose(
         fp.distance([[0.0, 1.25], [0.75, 2.0], [0.75, 1.25]]), [0.5, 0.5, 0.0], atol=1e-12
     )
+
+
+def test_nearest_group_names_the_obstacle_and_agrees_with_distance():
+    prims = _prims()
+    fp = Footprints.from_primitives(prims)
+    in_band = [q for q in prims if q.z_range()[0] < ROBOT_HEIGHT_BAND_M[1] and q.z_range()[1] > 0.0]
+    rng = np.random.default_rng(4)
+    for p in rng.uniform(-4, 4, (60, 2)):
+        d, g = fp.nearest_group(p)
+        np.testing.assert_allclose(d, fp.distance(p[None])[0], atol=1e-12)
+        # a second solver: the named obstacle's own in-band primitives are that far away
+        own = min(primitive_distance(q, p) for q in in_band if q.source_index == g)
+        np.testing.assert_allclose(own, d, atol=1e-9)
+    assert fp.nearest_group([2.0, 0.2])[1] == 0  # inside the first box
+    assert fp.nearest_group([-3.0, -2.0])[1] == 5  # the sphere
+    assert fp.nearest_group([2.0, 0.2], hidden=[0])[1] != 0
+    assert Footprints.from_primitives([]).nearest_group([0.0, 0.0]) == (math.inf, -2)

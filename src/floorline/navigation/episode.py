@@ -184,6 +184,9 @@ class EpisodeResult:
     cycles: list[CycleRecord]
     local_plans: list[tuple[NDArray[np.float64], LocalPlan, ReferenceLine]] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
+    #: What a collision touched, by the referee's ground truth: "wall", or an obstacle's shape and
+    #: index in the world file ("lamp #6"); None without a collision or when the simulator cannot say.
+    collided_with: str | None = None
 
     @property
     def perception_ms(self) -> list[float]:
@@ -219,6 +222,7 @@ class EpisodeResult:
             ],
             "notes": self.notes[:50],
             "faults": self.faults[:50],
+            "collided_with": self.collided_with,
         }
 
 
@@ -249,13 +253,11 @@ class EpisodeRunner:
         stack_cfg = replace(
             stack_cfg, goal_tolerance_m=0.5 * min(stack_cfg.goal_tolerance_m, self.config.goal_tolerance_m)
         )
-        # Each sensor configures its obstacle layer (Nav2: per observation source).
-        base_cm = (
-            stack_cfg.costmap
-            if stack_cfg.costmap is not None
-            else CostmapConfig(robot_radius_m=rig.robot.radius_m)
-        )
-        stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
+        # Each sensor configures its obstacle layer (Nav2: per observation source), unless the caller
+        # gave a costmap configuration of its own, which then wins.
+        if stack_cfg.costmap is None:
+            base_cm = CostmapConfig(robot_radius_m=rig.robot.radius_m)
+            stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------
@@ -305,6 +307,7 @@ class EpisodeRunner:
         min_clear = math.inf
         collision = success = False
         collision_known = False
+        collided_with: str | None = None
         frames = 0
         t = 0.0
         while t < cfg.max_time_s:
@@ -370,6 +373,7 @@ class EpisodeRunner:
                     collision_known = bool(
                         stack.costmap.clearance(p[:2])[0] < stack.costmap.config.lethal_radius_m + 0.05
                     )
+                    collided_with = self._what_was_hit(sim)
                     break
                 if np.hypot(*(sim.pose()[:2] - self.goal)) <= cfg.goal_tolerance_m:
                     success = True
@@ -421,8 +425,23 @@ class EpisodeRunner:
             plans=plans,
             cycles=cycles,
             local_plans=local_plans,
+            collided_with=collided_with,
             faults=list(self.faults.log_lines()) if self.faults is not None else [],
         )
+
+    def _what_was_hit(self, sim: SimulatorLike) -> str | None:
+        """The referee's name for what the robot touched (ground truth; for the report only)."""
+        nearest = getattr(sim, "nearest_obstacle", None)  # fakes in tests need not implement it
+        if nearest is None:
+            return None
+        _, index = nearest()
+        if index == -1:
+            return "wall"
+        if 0 <= index < len(self.world.obstacles):
+            ob = self.world.obstacles[index]
+            kind = f"mesh:{Path(ob.file).stem}" if ob.shape == "mesh" and ob.file else ob.shape
+            return f"{kind} #{index}"
+        return None
 
     def _false_obstacles_in_way(self, sim: SimulatorLike) -> bool:
         """Did false obstacles block the robot? Credible cells with no true surface within

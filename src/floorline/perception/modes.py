@@ -238,7 +238,7 @@ class LidarPerception(Perception):
         return Observation(rays, ms=(time.perf_counter() - t0) * 1e3, note=note)
 
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
-        """A planar scan: no denoise, thin returns padded (see the class attributes)."""
+        """A planar scan's denoise and thin-obstacle padding (the class attributes)."""
         return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m)
 
 

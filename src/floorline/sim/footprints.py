@@ -87,6 +87,26 @@ class Footprints:
             np.asarray(pg, dtype=np.int64),
         )
 
+    def nearest_group(self, xy: ArrayLike, hidden: ArrayLike = ()) -> tuple[float, int]:
+        """Distance (m) from one world point to the nearest footprint and that footprint's obstacle
+        index (-1: a wall; -2: nothing at all). For the referee's report of what a collision touched."""
+        p = np.asarray(xy, dtype=float).reshape(2)
+        r, ci = self.rects, self.circles
+        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
+        dx, dy = p[0] - r[:, 0], p[1] - r[:, 1]
+        lx = np.abs(c * dx + s * dy) - r[:, 3]
+        ly = np.abs(-s * dx + c * dy) - r[:, 4]
+        d = [np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)),
+             np.maximum(np.hypot(p[0] - ci[:, 0], p[1] - ci[:, 1]) - ci[:, 2], 0.0),
+             np.array([_convex_polygon_distance(p[None], poly)[0] for poly in self.polygons], dtype=float)]  # fmt: skip
+        dist = np.concatenate(d)
+        groups = np.concatenate([self.rect_group, self.circle_group, self.polygon_group]).astype(np.int64)
+        dist = np.where(np.isin(groups, np.asarray(list(hidden), dtype=np.int64)), np.inf, dist)
+        if len(dist) == 0 or not np.isfinite(dist.min()):
+            return math.inf, -2
+        k = int(np.argmin(dist))
+        return float(dist[k]), int(groups[k])
+
     def distance(self, xy: ArrayLike, hidden: ArrayLike = ()) -> NDArray[np.float64]:
         """(N,) distances (m) from (N, 2) world points to the nearest footprint (0 inside; inf if none).
 

@@ -167,6 +167,12 @@ class Simulator:
         not appeared yet (for the shortest path of the whole episode)."""
         return self._footprints.distance(xy, frozenset() if include_hidden else self._hidden)
 
+    def nearest_obstacle(self, xy: ArrayLike | None = None) -> tuple[float, int]:
+        """Distance (m) from ``xy`` (default: the robot centre) to the nearest footprint, and its
+        obstacle index in the world file (-1: a wall; -2: nothing). Ground truth: the referee's."""
+        p = self._pose[:2] if xy is None else np.asarray(xy, dtype=float).reshape(2)
+        return self._footprints.nearest_group(p, self._hidden)
+
     def in_collision(self) -> bool:
         """True when the robot disc touches a wall or obstacle (clearance < radius)."""
         return self.clearance() < self.rig.robot.radius_m
