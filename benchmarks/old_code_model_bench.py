@@ -1,11 +1,15 @@
-"""The round-1 code (commit ac0dd61) with its bundled model on the non-field worlds of the round-3
-navigation benchmark (test split, seeds 20000 + i, styles office/home/corridor/field in turn).
+"""The round-1 code (commit ac0dd61) with its bundled model on the non-field worlds of a navigation
+benchmark (test split, seeds SEED + i, styles office/home/corridor/field in turn; round 1 has no
+field style). Each episode is the benchmark's: the same world, the same sensor seed, the same limit.
 
 Run it against a checkout of that commit:
 
     git worktree add /tmp/old ac0dd61
     PYTHONPATH=/tmp/old/src MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa \
-        .venv/bin/python benchmarks/old_code_model_bench.py benchmarks/results/old-code-model-r3-worlds.json
+        .venv/bin/python benchmarks/old_code_model_bench.py OUT.json [SEED EPISODES MAX_TIME_S]
+
+    (round 3: 20000 24 90, benchmarks/results/old-code-model-r3-worlds.json;
+     round 4: 21000 60 120, benchmarks/results/old-code-model-r4-worlds.json)
 """
 
 import json
@@ -17,6 +21,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 STY = ("office", "home", "corridor", "field")
 
 
+SEED, EPISODES, MAX_TIME = (
+    (int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])) if len(sys.argv) > 4 else (20000, 24, 90.0)
+)
+
+
 def run(i):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
@@ -24,8 +33,8 @@ def run(i):
     from floorline.worlds.generator import generate_world
 
     style = STY[i % 4]
-    w = generate_world(style, 20000 + i, "test")
-    r = run_world(w, RigConfig(), "model", model="default", max_time_s=90.0, seed=20000 + i, threads=1)
+    w = generate_world(style, SEED + i, "test")
+    r = run_world(w, RigConfig(), "model", model="default", max_time_s=MAX_TIME, seed=SEED + i, threads=1)
     s = r.summary()
     return {
         "index": i,
@@ -38,7 +47,7 @@ def run(i):
 
 
 if __name__ == "__main__":
-    idx = [i for i in range(24) if i % 4 != 3]
+    idx = [i for i in range(EPISODES) if i % 4 != 3]
     rows = []
     with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as pool:
         for f in as_completed([pool.submit(run, i) for i in idx]):

@@ -283,3 +283,18 @@ def test_shadow_override(tex_dir, simkit):
         # The shadow darkens some floor pixels only where shadows are on.
         diff = rb.rgb.astype(int).sum(axis=2) - ra.rgb.astype(int).sum(axis=2)
         assert (diff[ra.floor] > 30).sum() > 20
+
+
+def test_an_obstacle_never_appears_on_top_of_the_robot(wall_sim):
+    """The cylinder is due at 1 s; while the robot stands on its spot it waits, then appears once the
+    robot has left (the referee must not score an appearance as a collision)."""
+    sim = wall_sim
+    sim.reset((1.5, 0.0, 0.0))  # standing where the cylinder will appear
+    assert not sim.step(0.0, 0.0, 1.5)
+    assert sim.time_s > 1.0 and sim.hidden_obstacles == {0}
+    assert not sim.in_collision()
+    sim.set_pose((1.5, -1.0, 0.0))  # well clear: 1 m − 0.15 m > radius + 0.1 m
+    sim.step(0.0, 0.0, 0.05)
+    assert sim.hidden_obstacles == set()
+    assert sim.clearance() == pytest.approx(1.0 - 0.15, abs=1e-6)
+    sim.reset()

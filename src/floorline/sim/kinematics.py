@@ -13,8 +13,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from floorline.geometry.transforms import wrap_angle
 
-# Below this |omega·dt| (rad) the straight-line limit is used: the arc formula's v/ω·(sin(θ+ωdt) − sin θ)
-# loses digits to cancellation while the straight-line error is O(v·dt·(ω·dt)²) < 1e-12 m.
+# Below this half-turn |ω·dt/2| (rad) the series 1 − h²/6 stands in for sin(h)/h (whose quotient is
+# undefined at h = 0); its error, h⁴/120, is far below double precision there.
 _STRAIGHT_EPS = 1e-9
 
 
@@ -26,18 +26,13 @@ def arc_step(pose: ArrayLike, v: float, omega: float, dt: float) -> NDArray[np.f
     """
     x, y, th = (float(p) for p in np.asarray(pose, dtype=float).reshape(3))
     dth = omega * dt
-    if abs(dth) < _STRAIGHT_EPS:
-        # Second-order midpoint form: exact up to O(dth²) terms that are below double precision here.
-        mid = th + 0.5 * dth
-        return np.array([x + v * dt * math.cos(mid), y + v * dt * math.sin(mid), wrap_angle(th + dth)])
-    r = v / omega
-    return np.array(
-        [
-            x + r * (math.sin(th + dth) - math.sin(th)),
-            y - r * (math.cos(th + dth) - math.cos(th)),
-            wrap_angle(th + dth),
-        ]
-    )
+    # The same arc as its chord: length 2 r sin(dth/2) = v dt · sinc(dth/2), heading θ + dth/2. This
+    # form has no cancellation as ω → 0 (the one above loses y entirely once cos(dth) rounds to 1).
+    half = 0.5 * dth
+    sinc = 1.0 - half * half / 6.0 if abs(half) < _STRAIGHT_EPS else math.sin(half) / half
+    chord = v * dt * sinc
+    mid = th + half
+    return np.array([x + chord * math.cos(mid), y + chord * math.sin(mid), wrap_angle(th + dth)])
 
 
 def clip_command(v: float, omega: float, max_speed: float, max_yaw_rate: float) -> tuple[float, float]:

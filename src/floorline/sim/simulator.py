@@ -112,8 +112,20 @@ class Simulator:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
 
+    #: An obstacle due to appear waits while its footprint is closer than this (m) to the robot's disc:
+    #: nothing is put down on top of the robot (a person sets a chair down beside it, not on it), so
+    #: an appearance is never scored as a collision the robot could not avoid.
+    APPEAR_CLEARANCE_M = 0.1
+
     def _update_appearances(self) -> None:
         hidden = {i for i, t in self._scene.appear_s.items() if self.time_s < t}
+        due = [i for i in self._hidden if i not in hidden]
+        if due:
+            groups = {-1} | set(self._scene.appear_s) | set(range(len(self.world.obstacles)))  # -1: walls
+            for i in due:
+                d = float(self._footprints.distance(self._pose[:2][None], groups - {i})[0])
+                if d < self.rig.robot.radius_m + self.APPEAR_CLEARANCE_M:
+                    hidden.add(i)
         if hidden == self._hidden and self.time_s > 0.0:
             return
         for i, mid in self._scene.appear_mocap.items():
