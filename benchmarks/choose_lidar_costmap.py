@@ -16,8 +16,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+
+from _pool import run_jobs, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 #: (label, denoise_min_group, thin_pad_m)
@@ -53,13 +54,7 @@ def main() -> None:
     a = ap.parse_args()
     jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, a.max_time)
             for i in range(a.worlds) for lab, g, p in VARIANTS]  # fmt: skip
-    rows = []
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as pool:
-        for f in as_completed([pool.submit(run_one, j) for j in jobs]):
-            rows.append(f.result())
-            print(json.dumps(rows[-1]), flush=True)
+    rows = run_jobs(run_one, jobs, a.workers)
     table = {}
     for lab, _, _ in VARIANTS:
         rs = [r for r in rows if r["variant"] == lab]
@@ -70,11 +65,7 @@ def main() -> None:
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
-    if a.out:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = a.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(a.out)
+    write_json(a.out, out)
 
 
 if __name__ == "__main__":

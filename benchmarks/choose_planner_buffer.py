@@ -13,8 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+
+from _pool import run_jobs, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 
@@ -47,13 +48,7 @@ def main() -> None:
     buffers = [float(b) for b in a.buffers.split(",")]
     jobs = [(STYLES[i % len(STYLES)], a.seed + i, m, b, a.max_time)
             for i in range(a.worlds) for m in a.modes.split(",") for b in buffers]  # fmt: skip
-    rows = []
-    import multiprocessing as mp
-
-    with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as pool:
-        for f in as_completed([pool.submit(run_one, j) for j in jobs]):
-            rows.append(f.result())
-            print(json.dumps(rows[-1]), flush=True)
+    rows = run_jobs(run_one, jobs, a.workers)
     table = {}
     for b in buffers:
         rs = [r for r in rows if r["buffer_m"] == b]
@@ -63,9 +58,7 @@ def main() -> None:
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "modes": a.modes, "per_buffer": table,
            "chosen_buffer_m": best, "rows": rows}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
-    if a.out:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps(out, indent=1))
+    write_json(a.out, out)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+from _pool import write_json
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -54,10 +56,7 @@ def main() -> None:
         out["models"][spec] = {"miou": r["miou"], "boundary_p95_px": r["boundary_px"]["p95"]}
         print(spec, out["models"][spec], flush=True)
     print(json.dumps(out, indent=1))
-    if a.json_out:
-        tmp = a.json_out.with_name(a.json_out.name + ".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(a.json_out)
+    write_json(a.json_out, out)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from _pool import write_json
+
 
 def _one(args: tuple[dict, dict]) -> dict:
     from floorline.bench.navigation import EpisodeSpec, run_spec
@@ -48,10 +50,7 @@ def main() -> None:
     }
     out = {"run": str(a.run), "episodes": found, "by_kind": {m: dict(c) for m, c in kinds.items()}}
     print(json.dumps(out["by_kind"], indent=1))
-    if a.out:
-        tmp = a.out.with_name(a.out.name + ".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(a.out)
+    write_json(a.out, out)
 
 
 if __name__ == "__main__":
