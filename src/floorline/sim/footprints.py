@@ -90,15 +90,9 @@ class Footprints:
     def nearest_group(self, xy: ArrayLike, hidden: ArrayLike = ()) -> tuple[float, int]:
         """Distance (m) from one world point to the nearest footprint and that footprint's obstacle
         index (-1: a wall; -2: nothing at all). For the referee's report of what a collision touched."""
-        p = np.asarray(xy, dtype=float).reshape(2)
-        r, ci = self.rects, self.circles
-        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
-        dx, dy = p[0] - r[:, 0], p[1] - r[:, 1]
-        lx = np.abs(c * dx + s * dy) - r[:, 3]
-        ly = np.abs(-s * dx + c * dy) - r[:, 4]
-        d = [np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)),
-             np.maximum(np.hypot(p[0] - ci[:, 0], p[1] - ci[:, 1]) - ci[:, 2], 0.0),
-             np.array([_convex_polygon_distance(p[None], poly)[0] for poly in self.polygons], dtype=float)]  # fmt: skip
+        p = np.asarray(xy, dtype=float).reshape(1, 2)
+        d = [_rect_distances(p, self.rects)[0], _circle_distances(p, self.circles)[0],
+             np.array([_convex_polygon_distance(p, poly)[0] for poly in self.polygons], dtype=float)]  # fmt: skip
         dist = np.concatenate(d)
         groups = np.concatenate([self.rect_group, self.circle_group, self.polygon_group]).astype(np.int64)
         dist = np.where(np.isin(groups, np.asarray(list(hidden), dtype=np.int64)), np.inf, dist)
@@ -124,24 +118,33 @@ class Footprints:
         if len(self.rects):
             r = self.rects[~np.isin(self.rect_group, hidden_ids)]
             if len(r):
-                dx = p[:, None, 0] - r[None, :, 0]
-                dy = p[:, None, 1] - r[None, :, 1]
-                c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
-                # Into each rectangle's frame, then the distance to an axis-aligned box.
-                lx = np.abs(c * dx + s * dy) - r[:, 3]
-                ly = np.abs(-s * dx + c * dy) - r[:, 4]
-                d = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
-                best = np.minimum(best, d.min(axis=1))
+                best = np.minimum(best, _rect_distances(p, r).min(axis=1))
         if len(self.circles):
             ci = self.circles[~np.isin(self.circle_group, hidden_ids)]
             if len(ci):
-                d = np.hypot(p[:, None, 0] - ci[None, :, 0], p[:, None, 1] - ci[None, :, 1]) - ci[:, 2]
-                best = np.minimum(best, np.maximum(d, 0.0).min(axis=1))
+                best = np.minimum(best, _circle_distances(p, ci).min(axis=1))
         for poly, g in zip(self.polygons, self.polygon_group):
             if g in hidden_ids:
                 continue
             best = np.minimum(best, _convex_polygon_distance(p, poly))
         return best
+
+
+def _rect_distances(p: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N, R) distances (m) from points (N, 2) to rectangles (R, 5: cx, cy, yaw, hx, hy); 0 inside."""
+    dx = p[:, None, 0] - r[None, :, 0]
+    dy = p[:, None, 1] - r[None, :, 1]
+    c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
+    # Into each rectangle's frame, then the distance to an axis-aligned box.
+    lx = np.abs(c * dx + s * dy) - r[:, 3]
+    ly = np.abs(-s * dx + c * dy) - r[:, 4]
+    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+
+def _circle_distances(p: NDArray[np.float64], ci: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(N, C) distances (m) from points (N, 2) to discs (C, 3: cx, cy, r); 0 inside."""
+    d = np.hypot(p[:, None, 0] - ci[None, :, 0], p[:, None, 1] - ci[None, :, 1]) - ci[:, 2]
+    return np.maximum(d, 0.0)
 
 
 def _hull(pts: NDArray[np.float64]) -> NDArray[np.float64]:
