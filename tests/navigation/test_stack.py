@@ -57,6 +57,7 @@ def test_lidar_drives_round_an_unknown_disc_on_the_costmap() -> None:
     # the costmap held the disc: its credible cells lie on the disc's rim
     pts = res.occupancy.cell_centers(*np.nonzero(res.occupancy.credible_mask()))
     assert len(pts) and np.all(sim.clearance_many(pts) < 0.1)
+    assert res.false_cells == 0 and res.false_cells_narrow == 0  # the referee agrees: nothing false
 
 
 def test_unreachable_goal_at_the_start_names_start_and_goal() -> None:
@@ -74,6 +75,15 @@ def test_false_wall_runs_every_recovery_then_aborts_with_the_reason() -> None:
     assert res.aborted and not res.success and not res.collision
     assert res.failure_cause == "false_obstacle"
     assert "recovery exhausted" in res.abort_reason
+    # The referee's false-cell count: the phantom wall's cells at x ≈ 4, whose distance to the true
+    # room (walls at y = 0 and y = 4, x = 0 and x = 8) is min(y, 4 − y); the narrow ones lie within
+    # 0.6 m of the side walls, where the phantom meets them.
+    pts = res.occupancy.cell_centers(*np.nonzero(res.occupancy.credible_mask()))
+    phantom = pts[np.abs(pts[:, 0] - 4.0) < 0.2]
+    side = np.minimum(phantom[:, 1], 4.0 - phantom[:, 1])
+    assert res.false_cells >= 0.9 * len(phantom) > 0
+    assert res.false_cells_narrow == pytest.approx(np.sum(side <= 0.6), abs=3)
+    assert 0 < res.false_cells_narrow < res.false_cells
     steps = [e.detail.split(":")[0] for e in res.events if e.kind == "recovery"]
     assert steps[:5] == ["clear", "spin", "backup", "wait", "clear"], steps
     # Each timed behaviour did what it says, measured on the driven trajectory.
@@ -142,3 +152,22 @@ def test_identity_fault_spec_changes_nothing() -> None:
     from floorline.navigation.fault_hooks import FaultHooks
 
     assert FaultHooks.load("none", seed=0) is None
+
+
+def test_backup_may_leave_a_tight_spot_but_never_backs_into_a_wall() -> None:
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.navigation.stack import NavigationStack
+
+    w = box_world("room", 8, 4, [4, 2, 0], [7, 2])
+    stack = NavigationStack(PriorMap.from_world(w), w.start, w.goal, RIG)
+    radius = stack.costmap.config.robot_radius_m
+    # the south wall's surface is at y = 0.05; at y = 0.2 the robot's centre is nearer than its radius
+    xy = np.array([[4.0, 0.2]])
+    assert float(stack.costmap.clearance(xy)[0]) < radius
+    facing_wall = np.array([4.0, 0.2, -math.pi / 2])  # backing up goes north, away from it
+    back_to_wall = np.array([4.0, 0.2, math.pi / 2])  # backing up goes into it
+    assert stack._space_behind(facing_wall)
+    assert not stack._space_behind(back_to_wall)
+    # in the open the check is the robot radius all the way back
+    assert stack._space_behind(np.array([4.0, 2.0, 0.0]))
+    assert not stack._space_behind(np.array([0.5, 2.0, 0.0]))  # 0.3 m back would reach the west wall

@@ -435,6 +435,11 @@ def _(good, d):
     return ["bench", "navigation", "--styles", "office,castle", "--modes", "lidar"], "castle"
 
 
+@case("bench-zero-shot-without-site")
+def _(good, d):
+    return ["bench", "navigation", "--modes", "zero-shot", "--episodes", "1"], "--protocol site"
+
+
 @case("navigate-walled-off-goal")
 def _(good, d):
     segs = [[0, 0, 8, 0], [8, 0, 8, 4], [8, 4, 0, 4], [0, 4, 0, 0], [4, 0, 4, 4]]

@@ -30,6 +30,9 @@ STYLES = ("office", "home", "corridor")
 #: Styles an episode may use (``episode_specs(styles=...)``, ``--styles``).
 ACCEPTED_STYLES = ("office", "home", "corridor", "field")
 PROTOCOLS = ("zero-shot", "site")
+#: In the site protocol, ``model`` is the site-adapted model; this extra mode is the same base model
+#: without adaptation, so one run holds both rows (issue 11: one table, one run).
+ZERO_SHOT_MODE = "zero-shot"
 
 _PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
 
@@ -66,6 +69,11 @@ def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None,
         from floorline.errors import InputError
 
         raise InputError(f"unknown protocol {protocol!r} (valid: {', '.join(PROTOCOLS)})", field="--protocol")
+    if ZERO_SHOT_MODE in modes and protocol != "site":
+        from floorline.errors import InputError
+
+        raise InputError(f"mode {ZERO_SHOT_MODE!r} is the unadapted model of --protocol site; "
+                         "without it, model is already zero-shot", field="--modes")  # fmt: skip
     return [
         EpisodeSpec(
             i,
@@ -100,11 +108,12 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     extra: dict[str, Any] = {}
     if spec.protocol == "site" and spec.mode == "model":
         model, extra = _adapt_for_site(spec, world)
-    key = (spec.mode, model)
+    mode = "model" if spec.mode == ZERO_SHOT_MODE else spec.mode
+    key = (mode, model)
     if key not in _PERCEPTION_CACHE:
-        _PERCEPTION_CACHE[key] = make_perception(spec.mode, rig, model=model, threads=1)
-    keep = spec.failures_dir is not None and spec.mode in ("model", "classic", "oracle")
-    result = run_world(world, rig, spec.mode, max_time_s=spec.max_time_s, seed=spec.seed,
+        _PERCEPTION_CACHE[key] = make_perception(mode, rig, model=model, threads=1)
+    keep = spec.failures_dir is not None and mode in ("model", "classic", "oracle")
+    result = run_world(world, rig, mode, max_time_s=spec.max_time_s, seed=spec.seed,
                        record_every=5 if keep else 0, perception=_PERCEPTION_CACHE[key],
                        faults=spec.faults)  # fmt: skip
     row = result.summary()
@@ -154,6 +163,12 @@ def failed_row(spec: EpisodeSpec, failure: Any) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def _total(rows: list[dict[str, Any]], key: str) -> int | None:
+    """Sum of ``key`` over the rows that have it (None when none has: older rows, crashed episodes)."""
+    vals = [r[key] for r in rows if r.get(key) is not None]
+    return int(sum(vals)) if vals else None
+
+
 def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per-mode figures from the episode rows."""
     out: dict[str, dict[str, Any]] = {}
@@ -184,6 +199,9 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "failure_causes": causes,
             "recoveries": int(sum(r.get("recoveries", 0) for r in rs)),
             "failures": [r["world"] for r in rs if not r["success"]],
+            # ground truth, for scoring: the final costmaps' false cells (all; near a true surface)
+            "false_cells": _total(rs, "false_cells"),
+            "false_cells_narrow": _total(rs, "false_cells_narrow"),
         }
     return out
 

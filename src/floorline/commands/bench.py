@@ -62,7 +62,10 @@ def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, as_json
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="First world seed (test split).")
 @click.option(
-    "--modes", default="model,classic,oracle,lidar,blind", show_default=True, help="Comma-separated modes."
+    "--modes",
+    default="model,classic,oracle,lidar,blind",
+    show_default=True,
+    help="Comma-separated modes; with --protocol site, zero-shot adds the unadapted model.",
 )
 @click.option("--model", default="default", show_default=True, help="Model for the model mode.")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Processes.")
@@ -127,11 +130,11 @@ def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, as_json
 def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executor, ray_address, resume, styles,
                split, faults, protocol, adapt_minutes, as_json) -> None:  # fmt: skip
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
+    from floorline.bench.navigation import ACCEPTED_STYLES, ZERO_SHOT_MODE
     from floorline.io.outputs import check_out_folder
     from floorline.perception.modes import MODES
 
-    mode_list = check_modes(modes, MODES)  # lidar,,lidar counted lidar twice
-    from floorline.bench.navigation import ACCEPTED_STYLES
+    mode_list = check_modes(modes, (*MODES, ZERO_SHOT_MODE))  # lidar,,lidar counted lidar twice
 
     style_list = tuple(check_modes(styles, ACCEPTED_STYLES, field="--styles"))
     if faults:

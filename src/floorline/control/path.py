@@ -155,6 +155,12 @@ class SpeedLimits:
         max_decel_mps2: braking to the goal, v ≤ sqrt(2·a·d).
         goal_gain: also v ≤ goal_gain·d, so the approach ends smoothly rather than at sqrt's steep foot.
         min_speed_mps: creep speed kept while far from goal and obstacles (a slow robot still arrives).
+        regulated_min_speed_mps: the least speed the clearance and curvature regulation may leave
+            (Nav2 Regulated Pure Pursuit's ``regulated_linear_scaling_min_speed``): near an obstacle,
+            in a gap the plan has cleared, the robot still moves at this speed instead of creeping
+            towards zero, which the progress checker (0.5 m in 10 s) reads as a stall. It never
+            overrides the stop clearance, the goal ramp or the heading stop. Chosen on train-split
+            worlds (BENCHMARKS.md, "Parameters chosen").
         heading_stop_rad: with a heading error beyond this the robot turns on the spot (v = 0).
     """
 
@@ -167,6 +173,7 @@ class SpeedLimits:
     max_decel_mps2: float = 0.5
     goal_gain: float = 1.0
     min_speed_mps: float = 0.03
+    regulated_min_speed_mps: float = 0.0
     heading_stop_rad: float = math.radians(75)
 
     def __post_init__(self) -> None:
@@ -181,6 +188,9 @@ class SpeedLimits:
                 raise ControlError(f"must be positive, got {getattr(self, name)}", field=name)
         if not 0 <= self.stop_clearance_m < self.slow_clearance_m:
             raise ControlError("needs 0 <= stop_clearance_m < slow_clearance_m", field="slow_clearance_m")
+        if not (0 <= self.regulated_min_speed_mps <= self.max_speed_mps):
+            raise ControlError(f"must lie in [0, max_speed_mps], got {self.regulated_min_speed_mps}",
+                               field="regulated_min_speed_mps")  # fmt: skip
 
     def speed(
         self, kappa_abs: float, heading_error: float, clearance_m: float, dist_to_goal_m: float
@@ -195,6 +205,11 @@ class SpeedLimits:
             return 0.0
         ramp = (clearance_m - self.stop_clearance_m) / (self.slow_clearance_m - self.stop_clearance_m)
         v = min(v, self.max_speed_mps * min(1.0, ramp))
+        # the regulation's floor; the yaw-rate bound on a bend stays (v·|κ| ≤ the robot's limit)
+        floor = min(self.regulated_min_speed_mps, self.max_speed_mps)
+        if kappa_abs > 1e-9:
+            floor = min(floor, 0.9 * self.max_yaw_rate_rps / kappa_abs)
+        v = max(v, floor)
         d = max(0.0, dist_to_goal_m)
         v = min(v, math.sqrt(2.0 * self.max_decel_mps2 * d), self.goal_gain * d)
         if abs(heading_error) >= self.heading_stop_rad:

@@ -79,6 +79,7 @@ class EpisodeConfig:
         keep_plans: keep every cycle's LocalPlan with the pose it was planned from.
         stack: the navigation stack's settings.
         false_obstacle_m: a credible cell farther than this from every true surface is false (m).
+        narrow_m: a false cell this close to a true surface narrows a passage (m; report only).
     """
 
     max_time_s: float = 120.0
@@ -89,6 +90,7 @@ class EpisodeConfig:
     keep_plans: bool = False
     stack: StackConfig = field(default_factory=StackConfig)
     false_obstacle_m: float = 0.15
+    narrow_m: float = 0.6
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
@@ -187,6 +189,12 @@ class EpisodeResult:
     #: What a collision touched, by the referee's ground truth: "wall", or an obstacle's shape and
     #: index in the world file ("lamp #6"); None without a collision or when the simulator cannot say.
     collided_with: str | None = None
+    #: Credible obstacle cells of the final costmap with no true surface within
+    #: ``EpisodeConfig.false_obstacle_m`` (ground truth; for scoring only), and those of them within
+    #: ``narrow_m`` of a true surface, where a false cell narrows a door or a gap; None when the
+    #: simulator cannot say.
+    false_cells: int | None = None
+    false_cells_narrow: int | None = None
 
     @property
     def perception_ms(self) -> list[float]:
@@ -223,6 +231,8 @@ class EpisodeResult:
             "notes": self.notes[:50],
             "faults": self.faults[:50],
             "collided_with": self.collided_with,
+            "false_cells": self.false_cells,
+            "false_cells_narrow": self.false_cells_narrow,
         }
 
 
@@ -396,6 +406,7 @@ class EpisodeRunner:
             else:
                 cause = "recovery_exhausted" if aborted else "planner"
         commands.append((0.0, 0.0))  # the last pose has no command after it
+        false_cells, false_narrow = self._false_cells(sim)
         return EpisodeResult(
             success=success,
             collision=collision,
@@ -427,6 +438,8 @@ class EpisodeRunner:
             local_plans=local_plans,
             collided_with=collided_with,
             faults=list(self.faults.log_lines()) if self.faults is not None else [],
+            false_cells=false_cells,
+            false_cells_narrow=false_narrow,
         )
 
     def _what_was_hit(self, sim: SimulatorLike) -> str | None:
@@ -442,6 +455,20 @@ class EpisodeRunner:
             kind = f"mesh:{Path(ob.file).stem}" if ob.shape == "mesh" and ob.file else ob.shape
             return f"{kind} #{index}"
         return None
+
+    def _false_cells(self, sim: SimulatorLike) -> tuple[int | None, int | None]:
+        """(false, narrow) counts of the final costmap's credible cells: false when no true surface
+        lies within ``false_obstacle_m``; narrow when one lies within ``narrow_m`` as well (inside
+        a 1.2 m door every point does), where a false cell shuts a passage sooner than in the open."""
+        clearance = getattr(sim, "clearance_many", None)
+        if clearance is None:
+            return None, None
+        pts = self.stack.costmap.credible_points()
+        if len(pts) == 0:
+            return 0, 0
+        d = np.asarray(clearance(pts), dtype=float)
+        false = d > self.config.false_obstacle_m
+        return int(np.sum(false)), int(np.sum(false & (d <= self.config.narrow_m)))
 
     def _false_obstacles_in_way(self, sim: SimulatorLike) -> bool:
         """Did false obstacles block the robot? Credible cells with no true surface within

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from floorline.control.lqr import LQRController
+from floorline.control.lqr import LQRConfig, LQRController
 from floorline.control.path import TrackPath
 from floorline.geometry.transforms import wrap_angle
 from floorline.mapping.costmap import CostmapConfig, LayeredCostmap
@@ -65,6 +65,7 @@ class StackConfig:
             room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
+        controller: the path tracker's settings and speed policy.
     """
 
     goal_tolerance_m: float = 0.3
@@ -78,6 +79,7 @@ class StackConfig:
     progress: ProgressConfig = field(default_factory=ProgressConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     planner: LocalPlannerConfig | None = None
+    controller: LQRConfig = field(default_factory=LQRConfig)
 
 
 @dataclass(frozen=True)
@@ -157,7 +159,7 @@ class NavigationStack:
             ) from exc
         self.astar_xy = gp.astar_xy
         self._set_reference(ReferenceLine.from_waypoints(gp.smoothed_xy))
-        self.controller = LQRController()
+        self.controller = LQRController(cfg.controller)
         self.progress = ProgressChecker(cfg.progress)
         self.recovery = RecoverySequence(cfg.recovery)
         self.events: list[Event] = []
@@ -343,10 +345,16 @@ class NavigationStack:
             self._start_recovery(pose, t, "no route to the goal on the costmap")
 
     def _space_behind(self, pose: NDArray[np.float64]) -> bool:
+        """May the robot back up ``backup_m``? Every point of the way back must keep the robot's centre
+        outside the robot radius of an obstacle (Nav2's footprint check against inscribed cells), or,
+        for a robot already closer than that, no closer than it is now: backing out of a tight spot is
+        what the behaviour is for, and a check against the lethal radius would refuse exactly that."""
         d = self.config.recovery.backup_m
         u = np.linspace(0.05, d + 0.05, 8)[:, None]
         back = pose[:2] - u * np.array([math.cos(pose[2]), math.sin(pose[2])])
-        return bool(np.all(self.costmap.clearance(back) >= self.costmap.config.lethal_radius_m))
+        now = float(self.costmap.clearance(np.asarray(pose[:2], dtype=float).reshape(1, 2))[0])
+        need = min(self.costmap.config.robot_radius_m, now)
+        return bool(np.all(self.costmap.clearance(back) >= need))
 
     # --- control ------------------------------------------------------------------------------
     def control(self, pose: ArrayLike, t: float) -> Command:

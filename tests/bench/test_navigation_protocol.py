@@ -1,0 +1,37 @@
+"""``bench navigation``'s site protocol rows: ``zero-shot`` drives the unadapted model in the same run
+as the adapted ``model``, and is refused outside the site protocol."""
+
+from __future__ import annotations
+
+import pytest
+
+from floorline.bench import navigation as nav
+from floorline.errors import InputError
+
+
+def test_zero_shot_mode_needs_the_site_protocol() -> None:
+    with pytest.raises(InputError, match="--protocol site"):
+        nav.episode_specs(1, 0, ["zero-shot"], "default", 5.0, None)
+    specs = nav.episode_specs(2, 0, ["model", "zero-shot"], "default", 5.0, None, protocol="site")
+    assert [(s.mode, s.index) for s in specs] == [
+        ("model", 0),
+        ("zero-shot", 0),
+        ("model", 1),
+        ("zero-shot", 1),
+    ]
+
+
+def test_zero_shot_row_drives_the_bundled_model_without_adapting(monkeypatch) -> None:
+    def no_adapt(spec, world):
+        raise AssertionError("the zero-shot row must not adapt")
+
+    monkeypatch.setattr(nav, "_adapt_for_site", no_adapt)
+    monkeypatch.setattr(nav, "_PERCEPTION_CACHE", {})
+    (spec,) = [s for s in nav.episode_specs(1, 0, ["zero-shot"], "default", 1.0, None, protocol="site")]
+    row = nav.run_spec(spec)
+    assert row["mode"] == "zero-shot" and row["protocol"] == "site" and "adapt" not in row
+    assert row["frames"] > 0 and row["perception_ms"]["median"] is not None
+    (((mode, model), perception),) = nav._PERCEPTION_CACHE.items()
+    assert (mode, model) == ("model", "default") and perception.name == "model"
+    agg = nav.aggregate([row])["zero-shot"]
+    assert agg["episodes"] == 1 and agg["false_cells"] == row["false_cells"] >= 0
