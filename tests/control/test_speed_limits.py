@@ -16,7 +16,7 @@ FLOOR = 0.2
 
 
 def test_near_an_obstacle_the_floor_replaces_the_creep() -> None:
-    base, floored = SpeedLimits(), SpeedLimits(regulated_min_speed_mps=FLOOR)
+    base, floored = SpeedLimits(regulated_min_speed_mps=0.0), SpeedLimits(regulated_min_speed_mps=FLOOR)
     # 1 cm above the stop clearance the clearance ramp alone leaves ~1 cm/s
     c = base.stop_clearance_m + 0.01
     ramp = 0.01 / (base.slow_clearance_m - base.stop_clearance_m)
@@ -42,7 +42,7 @@ def test_the_floor_keeps_every_other_bound(kappa, clear, heading, dist) -> None:
     if clear <= lim.stop_clearance_m or abs(heading) >= lim.heading_stop_rad:
         assert v == 0.0
     # the floor only ever raises the speed
-    assert v >= SpeedLimits().speed(kappa, heading, clear, dist) - 1e-12
+    assert v >= SpeedLimits(regulated_min_speed_mps=0.0).speed(kappa, heading, clear, dist) - 1e-12
 
 
 def test_a_floor_above_top_speed_is_refused() -> None:

@@ -171,3 +171,18 @@ def test_backup_may_leave_a_tight_spot_but_never_backs_into_a_wall() -> None:
     # in the open the check is the robot radius all the way back
     assert stack._space_behind(np.array([4.0, 2.0, 0.0]))
     assert not stack._space_behind(np.array([0.5, 2.0, 0.0]))  # 0.3 m back would reach the west wall
+
+
+def test_each_sensor_sets_its_speed_floor_unless_the_caller_does() -> None:
+    from floorline.control import LQRConfig, SpeedLimits
+
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+
+    def floor(perception, **kw) -> float:
+        runner = EpisodeRunner(w, RIG, perception, EpisodeConfig(**kw))
+        return runner.stack.controller.config.limits.regulated_min_speed_mps
+
+    assert floor(LidarPerception(RIG)) == LidarPerception.regulated_min_speed_mps > 0
+    assert floor(PhantomPerception(RIG, 4.0, 0.1, 3.9)) == 0.0  # the base class: no floor
+    mine = StackConfig(controller=LQRConfig(limits=SpeedLimits(regulated_min_speed_mps=0.05)))
+    assert floor(LidarPerception(RIG), stack=mine) == 0.05

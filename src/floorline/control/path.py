@@ -159,8 +159,8 @@ class SpeedLimits:
             (Nav2 Regulated Pure Pursuit's ``regulated_linear_scaling_min_speed``): near an obstacle,
             in a gap the plan has cleared, the robot still moves at this speed instead of creeping
             towards zero, which the progress checker (0.5 m in 10 s) reads as a stall. It never
-            overrides the stop clearance, the goal ramp or the heading stop. Chosen on train-split
-            worlds (BENCHMARKS.md, "Parameters chosen").
+            overrides the stop clearance, the goal ramp or the heading stop. 0 here (no floor); each
+            sensor chooses its own (``Perception.regulated_min_speed_mps``).
         heading_stop_rad: with a heading error beyond this the robot turns on the spot (v = 0).
     """
 

@@ -30,6 +30,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from floorline.control.lqr import LQRConfig
 from floorline.errors import InputError
 from floorline.geometry.transforms import wrap_angle
 from floorline.mapping.costmap import CostmapConfig
@@ -268,6 +269,8 @@ class EpisodeRunner:
         if stack_cfg.costmap is None:
             base_cm = CostmapConfig(robot_radius_m=rig.robot.radius_m)
             stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
+        if stack_cfg.controller is None:  # likewise the controller's speed policy
+            stack_cfg = replace(stack_cfg, controller=perception.controller_config(LQRConfig()))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------

@@ -65,7 +65,8 @@ class StackConfig:
             room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
-        controller: the path tracker's settings and speed policy.
+        controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
+            runner fills in the sensor's, ``Perception.controller_config``).
     """
 
     goal_tolerance_m: float = 0.3
@@ -79,7 +80,7 @@ class StackConfig:
     progress: ProgressConfig = field(default_factory=ProgressConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     planner: LocalPlannerConfig | None = None
-    controller: LQRConfig = field(default_factory=LQRConfig)
+    controller: LQRConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -159,7 +160,7 @@ class NavigationStack:
             ) from exc
         self.astar_xy = gp.astar_xy
         self._set_reference(ReferenceLine.from_waypoints(gp.smoothed_xy))
-        self.controller = LQRController(cfg.controller)
+        self.controller = LQRController(cfg.controller or LQRConfig())
         self.progress = ProgressChecker(cfg.progress)
         self.recovery = RecoverySequence(cfg.recovery)
         self.events: list[Event] = []

@@ -29,6 +29,7 @@ from floorline.perception.obstacle_points import FrameObstacles, frame_obstacles
 from floorline.rig import RigConfig
 
 if TYPE_CHECKING:
+    from floorline.control.lqr import LQRConfig
     from floorline.mapping.costmap import CostmapConfig
 
 MODES = ("model", "classic", "oracle", "lidar", "blind")
@@ -77,6 +78,10 @@ class Perception(abc.ABC):
     #: on 16 train-split worlds with ``oracle`` (benchmarks/choose_overhang_height.py): 0 reached 13/16,
     #: 0.06 m 12/16, trading one collision for four blockages by the nearer, conservative cells.
     overhang_height_m = 0.0
+    #: Least speed (m/s) the controller's clearance regulation may leave (``SpeedLimits``); 0: none.
+    #: The camera modes keep 0: the floor was chosen with the lidar only, and it was not measured
+    #: with a camera on train-split worlds (one camera world seen since flipped with it, so no claim).
+    regulated_min_speed_mps = 0.0
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -94,6 +99,13 @@ class Perception(abc.ABC):
         """The costmap settings this sensor needs, from ``base`` (as Nav2 configures its obstacle
         layers per observation source). Camera modes keep ``base``."""
         return base
+
+    def controller_config(self, base: LQRConfig) -> LQRConfig:
+        """The path tracker's settings with this sensor's regulated speed floor
+        (``regulated_min_speed_mps``, m/s) in its speed policy."""
+        return replace(
+            base, limits=replace(base.limits, regulated_min_speed_mps=self.regulated_min_speed_mps)
+        )
 
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
         return frame_obstacles(
@@ -202,6 +214,10 @@ class LidarPerception(Perception):
     #: 0.08–0.16 m. The train split has no lamps, whose low bases a planar scan cannot see.
     denoise_min_group = 2
     thin_pad_m = 0.0
+    #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
+    #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 5
+    #: collisions of a tracked path against 1.
+    regulated_min_speed_mps = 0.1
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
         kw.setdefault("max_range_m", rig.lidar.range_max_m)
