@@ -7,8 +7,10 @@ the robot meets the object sooner than the map says. Train-split worlds have cha
 legs under a wider seat or top) but no lamps, so the padding's cost (narrower gaps) and part of its
 benefit show here. No test-split world takes part.
 
-    python benchmarks/choose_lidar_costmap.py --worlds 24 --seed 9100 --workers 2 \
+    python benchmarks/choose_lidar_costmap.py --sweep r4 --worlds 24 --seed 9100 --max-time 90 --workers 2 \
         --out benchmarks/results/lidar-costmap-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r5 --worlds 80 --seed 9300 --max-time 120 --workers 2 \
+        --out benchmarks/results/lidar-denoise-keep-choice.json
 """
 
 from __future__ import annotations
@@ -21,27 +23,37 @@ from pathlib import Path
 from _pool import run_jobs, write_json
 
 STYLES = ("office", "home", "corridor", "field")
-#: (label, denoise_min_group, thin_pad_m)
-VARIANTS = (("denoise, no pad", 2, 0.0), ("no denoise, no pad", 1, 0.0), ("pad 0.08", 1, 0.08),
-            ("pad 0.12", 1, 0.12), ("pad 0.16", 1, 0.16))  # fmt: skip
+INF = float("inf")
+#: (label, denoise_min_group, thin_pad_m, denoise_keep_logodds) per sweep (``--sweep``)
+SWEEPS = {
+    # round 4: denoise and the thin-obstacle padding
+    "r4": (("denoise, no pad", 2, 0.0, INF), ("no denoise, no pad", 1, 0.0, INF), ("pad 0.08", 1, 0.08, INF),
+           ("pad 0.12", 1, 0.12, INF), ("pad 0.16", 1, 0.16, INF)),
+    # round 5: denoise drops a table leg or a chair leg seen in one 5 cm cell, however often it is
+    # seen; keep a cell alone once its log-odds has reached a level noise does not reach
+    "r5": (("denoise", 2, 0.0, INF), ("denoise, keep >= 2.0", 2, 0.0, 2.0), ("denoise, keep >= 3.0", 2, 0.0, 3.0),
+           ("no denoise", 1, 0.0, INF)),
+}  # fmt: skip
 
 
-def run_one(args: tuple[str, int, str, int, float, float]) -> dict:
+def run_one(args: tuple[str, int, str, int, float, float, float]) -> dict:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
     from floorline.perception.modes import LidarPerception
     from floorline.rig import RigConfig
     from floorline.worlds.generator import generate_world
 
-    style, seed, label, group, pad, max_time = args
+    style, seed, label, group, pad, keep, max_time = args
     world = generate_world(style, seed, "train")
     rig = RigConfig()
     perception = LidarPerception(rig)
     perception.denoise_min_group = group
     perception.thin_pad_m = pad
+    perception.denoise_keep_logodds = keep
     res = run_world(world, rig, "lidar", max_time_s=max_time, seed=seed, perception=perception)
     return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
-            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s}  # fmt: skip
+            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
+            "collided_with": res.collided_with}  # fmt: skip
 
 
 def main() -> None:
@@ -50,19 +62,21 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=9100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-time", type=float, default=90.0)
+    ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r5")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, a.max_time)
-            for i in range(a.worlds) for lab, g, p in VARIANTS]  # fmt: skip
+    variants = SWEEPS[a.sweep]
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, k, a.max_time)
+            for i in range(a.worlds) for lab, g, p, k in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
     table = {}
-    for lab, _, _ in VARIANTS:
+    for lab, *_ in variants:
         rs = [r for r in rows if r["variant"] == lab]
         table[lab] = {"episodes": len(rs), "success": sum(r["success"] for r in rs),
                       "collisions": sum(r["collision"] for r in rs),
                       "spl": round(sum(r["spl"] for r in rs) / len(rs), 3)}  # fmt: skip
     best = max(table, key=lambda k: (table[k]["success"], -table[k]["collisions"], table[k]["spl"]))
-    out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "per_variant": table, "chosen": best,
+    out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
     write_json(a.out, out)

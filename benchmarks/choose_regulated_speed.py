@@ -35,7 +35,9 @@ def run_one(args: tuple[str, int, str, float, float]) -> dict:
     style, seed, mode, floor, max_time = args
     world = generate_world(style, seed, "train")
     rig = RigConfig()
-    stack = StackConfig(controller=LQRConfig(limits=SpeedLimits(regulated_min_speed_mps=floor)))  # explicit: wins
+    stack = StackConfig(
+        controller=LQRConfig(limits=SpeedLimits(regulated_min_speed_mps=floor))
+    )  # explicit: wins
     res = run_world(world, rig, mode, max_time_s=max_time, seed=seed, perception=make_perception(mode, rig, threads=1),
                     stack=stack)  # fmt: skip
     return {"world": world.name, "mode": mode, "floor_mps": floor, "success": res.success,

@@ -15,6 +15,7 @@ modes see only the image; the simulator's ground truth is read by ``oracle`` alo
 from __future__ import annotations
 
 import abc
+import math
 import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Protocol
@@ -214,9 +215,11 @@ class LidarPerception(Perception):
     #: 0.08–0.16 m. The train split has no lamps, whose low bases a planar scan cannot see.
     denoise_min_group = 2
     thin_pad_m = 0.0
+    denoise_keep_logodds = math.inf
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
-    #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 5
-    #: collisions of a tracked path against 1.
+    #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
+    #: collisions against 3. Keeping a lone cell once its log-odds reached 2.0 or 3.0 (against
+    #: denoise's table legs) gave 77 and 75 against 76: no measurable change, so it stays off.
     regulated_min_speed_mps = 0.1
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
@@ -255,7 +258,8 @@ class LidarPerception(Perception):
 
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
         """A planar scan's denoise and thin-obstacle padding (the class attributes)."""
-        return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m)
+        return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m,
+                       denoise_keep_logodds=self.denoise_keep_logodds)  # fmt: skip
 
 
 class BlindPerception(Perception):
