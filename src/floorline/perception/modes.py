@@ -80,8 +80,8 @@ class Perception(abc.ABC):
     #: 0.06 m 12/16, trading one collision for four blockages by the nearer, conservative cells.
     overhang_height_m = 0.0
     #: Least speed (m/s) the controller's clearance regulation may leave (``SpeedLimits``); 0: none.
-    #: The camera modes keep 0: the floor was chosen with the lidar only, and it was not measured
-    #: with a camera on train-split worlds (one camera world seen since flipped with it, so no claim).
+    #: The camera modes keep 0: the floor was chosen with the lidar alone, and it was not measured
+    #: with a camera on train-split worlds.
     regulated_min_speed_mps = 0.0
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
