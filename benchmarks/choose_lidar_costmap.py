@@ -1,5 +1,6 @@
 """Choose the lidar's obstacle-layer settings on TRAIN-split worlds: denoise on/off and the
-thin-obstacle padding (``CostmapConfig.thin_pad_m``).
+thin-obstacle padding (``CostmapConfig.thin_pad_m``; sweep ``r4``), and the log-odds at which denoise
+keeps a lone cell (``CostmapConfig.denoise_keep_logodds``; sweep ``r5``).
 
 A planar lidar cuts every object at 0.2 m. Where an object is wider above or below that plane than
 at it (a chair's seat over its legs, a lamp's base under its pole), the scan shows a thin return and
