@@ -27,7 +27,7 @@ def test_zero_shot_row_drives_the_bundled_model_without_adapting(monkeypatch) ->
 
     monkeypatch.setattr(nav, "_adapt_for_site", no_adapt)
     monkeypatch.setattr(nav, "_PERCEPTION_CACHE", {})
-    (spec,) = [s for s in nav.episode_specs(1, 0, ["zero-shot"], "default", 1.0, None, protocol="site")]
+    (spec,) = nav.episode_specs(1, 0, ["zero-shot"], "default", 1.0, None, protocol="site")
     row = nav.run_spec(spec)
     assert row["mode"] == "zero-shot" and row["protocol"] == "site" and "adapt" not in row
     assert row["frames"] > 0 and row["perception_ms"]["median"] is not None

@@ -206,7 +206,7 @@ class SpeedLimits:
         ramp = (clearance_m - self.stop_clearance_m) / (self.slow_clearance_m - self.stop_clearance_m)
         v = min(v, self.max_speed_mps * min(1.0, ramp))
         # the regulation's floor; the yaw-rate bound on a bend stays (v·|κ| ≤ the robot's limit)
-        floor = min(self.regulated_min_speed_mps, self.max_speed_mps)
+        floor = self.regulated_min_speed_mps  # ≤ max_speed_mps (checked at construction)
         if kappa_abs > 1e-9:
             floor = min(floor, 0.9 * self.max_yaw_rate_rps / kappa_abs)
         v = max(v, floor)

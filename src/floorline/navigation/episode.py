@@ -401,15 +401,16 @@ class EpisodeRunner:
             shortest_path_m = self.shortest_path(sim)
         aborted = stack.state == "aborted" and not (success or collision)
         cause = None
+        credible = self._credible_clearance(sim)  # once, for the failure cause and the false cells
         if not success:
             if collision:
                 cause = "controller" if collision_known else "missed_obstacle"
-            elif self._false_obstacles_in_way(sim):
+            elif self._false_obstacles_in_way(sim, credible):
                 cause = "false_obstacle"
             else:
                 cause = "recovery_exhausted" if aborted else "planner"
         commands.append((0.0, 0.0))  # the last pose has no command after it
-        false_cells, false_narrow = self._false_cells(sim)
+        false_cells, false_narrow = self._false_cells(credible)
         return EpisodeResult(
             success=success,
             collision=collision,
@@ -459,21 +460,33 @@ class EpisodeRunner:
             return f"{kind} #{index}"
         return None
 
-    def _false_cells(self, sim: SimulatorLike) -> tuple[int | None, int | None]:
-        """(false, narrow) counts of the final costmap's credible cells: false when no true surface
-        lies within ``false_obstacle_m``; narrow when one lies within ``narrow_m`` as well (inside
-        a 1.2 m door every point does), where a false cell shuts a passage sooner than in the open."""
+    def _credible_clearance(
+        self, sim: SimulatorLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The final costmap's credible cell centres (N, 2) and their true clearances (m, ground truth);
+        None when the simulator cannot say."""
         clearance = getattr(sim, "clearance_many", None)
         if clearance is None:
-            return None, None
+            return None
         pts = self.stack.costmap.credible_points()
-        if len(pts) == 0:
-            return 0, 0
-        d = np.asarray(clearance(pts), dtype=float)
+        d = np.asarray(clearance(pts), dtype=float) if len(pts) else np.zeros(0)
+        return pts, d
+
+    def _false_cells(
+        self, credible: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+    ) -> tuple[int | None, int | None]:
+        """(false, narrow) counts of the credible cells: false when no true surface lies within
+        ``false_obstacle_m``; narrow when one lies within ``narrow_m`` as well (inside a 1.2 m door
+        every point does), where a false cell shuts a passage sooner than in the open."""
+        if credible is None:
+            return None, None
+        _, d = credible
         false = d > self.config.false_obstacle_m
         return int(np.sum(false)), int(np.sum(false & (d <= self.config.narrow_m)))
 
-    def _false_obstacles_in_way(self, sim: SimulatorLike) -> bool:
+    def _false_obstacles_in_way(
+        self, sim: SimulatorLike, credible: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+    ) -> bool:
         """Did false obstacles block the robot? Credible cells with no true surface within
         ``false_obstacle_m`` are false; they are to blame when they lie within 1.5 m of the robot, or
         when the costmap has no route to the goal with them and has one without them (the
@@ -482,11 +495,11 @@ class EpisodeRunner:
 
         from floorline.planning.costmap_planner import NoRouteError, plan_on_costmap
 
-        cm = self.stack.costmap
-        pts = cm.credible_points()
-        if len(pts) == 0:
+        if credible is None:
             return False
-        false_pts = pts[np.asarray(sim.clearance_many(pts), dtype=float) > self.config.false_obstacle_m]
+        cm = self.stack.costmap
+        pts, d = credible
+        false_pts = pts[d > self.config.false_obstacle_m]
         if len(false_pts) == 0:
             return False
         robot = sim.pose()[:2]
