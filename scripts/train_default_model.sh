@@ -15,15 +15,17 @@ FL=.venv/bin/floorline
 PY=.venv/bin/python
 EPOCHS=${EPOCHS:-16}
 REFRESH_EPOCHS=${REFRESH_EPOCHS:-3}
+# worlds collected at once (the dataset is the same for any number)
+WORKERS=${WORKERS:-2}
 mkdir -p "$WORK"
 # 400 generated training worlds (train split: its own textures, colours and object kinds; office, home,
 # corridor and field in turn; per-world texture variants, texture roles swapped, distractors and floor
 # decals), 10 frames each: many worlds with few frames each
 [ -f "$WORK/train/frames.jsonl" ] || $FL collect --generate 400 --style office,home,corridor,field --seed 5000 --frames-per-world 10 \
-    --split train --out "$WORK/train"
+    --split train --workers "$WORKERS" --out "$WORK/train"
 # 10 unseen test-split worlds for the model card's figures (never used for training or selection)
 [ -f "$WORK/test/frames.jsonl" ] || $FL collect --generate 10 --style mixed --seed 1000 --frames-per-world 20 \
-    --split test --out "$WORK/test"
+    --split test --workers "$WORKERS" --out "$WORK/test"
 if [ "${FROM_SCRATCH:-0}" = 1 ]; then
     # weak labels only; validation = held-out training worlds (weak labels); best epoch by validation mIoU
     $FL train "$WORK/train" --model fast --epochs "$EPOCHS" --batch-size 16 --threads 2 --out "$WORK/run"
