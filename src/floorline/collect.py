@@ -25,8 +25,8 @@ Resume: the loop is replayed deterministically; frames already in the dataset sk
 write (but still take their scans, so the lidar noise stream stays in step), and worlds already complete
 are skipped without building their simulator.
 
-Simulator ground truth (``ground_truth_mask(render.floor)``) is stored for evaluation only; training
-reads the weak labels.
+Simulator ground truth (``ground_truth_mask(render.floor)``: drivable floor, which excludes the floor
+beneath an overhang, see ``Render.floor``) is stored for evaluation only; training reads the weak labels.
 """
 
 from __future__ import annotations

@@ -3,6 +3,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from floorline.sim.footprints import ROBOT_HEIGHT_BAND_M, Footprints
 from floorline.worlds.schema import Obstacle, Primitive, obstacle_primitives, primitive_distance
@@ -88,3 +90,30 @@ def test_nearest_group_names_the_obstacle_and_agrees_with_distance():
     assert fp.nearest_group([-3.0, -2.0])[1] == 5  # the sphere
     assert fp.nearest_group([2.0, 0.2], hidden=[0])[1] != 0
     assert Footprints.from_primitives([]).nearest_group([0.0, 0.0]) == (math.inf, -2)
+
+
+def _mesh_prim(tmp_path):
+    obj = tmp_path / "wedge.obj"
+    verts = [(0, 0), (1, 0), (0.2, 0.8), (0.5, 1.2)]
+    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y in verts for z in (0, 0.3)))
+    return Primitive("mesh", (-1.0, 2.5, 0.0), yaw=0.4, file=str(obj), scale=0.8, source_index=6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), hide=st.sets(st.integers(-1, 6), max_size=3))
+def test_covers_agrees_with_distance_zero(tmp_path_factory, seed, hide):
+    """A second solver: ``covers`` is ``distance == 0`` (random points are never exactly on an
+    outline), with hidden groups and with or without the walls."""
+    prims = [*_prims(), _mesh_prim(tmp_path_factory.mktemp("mesh"))]
+    prims.append(Primitive("box", (0.0, 3.8, 1.0), half_size=(3.0, 0.05, 1.0), source_index=-1))  # a wall
+    fp = Footprints.from_primitives(prims)
+    pts = np.random.default_rng(seed).uniform(-4, 4, size=(300, 2))
+    # and the centres of the box, the cylinder, the capsule and the sphere: inside unless hidden
+    pts = np.vstack([pts, [[2.0, 0.0], [0.0, 2.0], [3.0, 3.0], [-3.0, -2.0]]])
+    hidden = sorted(h for h in hide if h >= 0)
+    walls = -1 not in hide
+    inside = fp.covers(pts, hidden=hidden, walls=walls)
+    ref = Footprints.from_primitives([p for p in prims if walls or p.source_index >= 0])
+    np.testing.assert_array_equal(inside, ref.distance(pts, hidden=hidden) == 0)
+    np.testing.assert_array_equal(inside[-4:], [g not in hidden for g in (0, 2, 4, 5)])
+    assert not fp.covers(np.zeros((0, 2))).any()

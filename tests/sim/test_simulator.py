@@ -298,3 +298,39 @@ def test_an_obstacle_never_appears_on_top_of_the_robot(wall_sim):
     assert sim.hidden_obstacles == set()
     assert sim.clearance() == pytest.approx(1.0 - 0.15, abs=1e-6)
     sim.reset()
+
+
+def test_floor_under_an_overhang_is_not_drivable(tex_dir, simkit):
+    """A 0.3 m ball resting at x = 2: the camera sees floor beneath its lower half up to x ≈ 1.98, but
+    the robot meets the ball at its equator, x = 2 − 0.3 (closed form). The ground-truth floor stops
+    there; a box's floor junction, which hides nothing, stays where the floor meets its face."""
+    from floorline.labeling import ground_truth_mask
+    from floorline.perception.column_scan import key_obstacle_pixels
+
+    world = simkit.make_world(
+        floor_texture=simkit.grey_png(tex_dir / "grey.png"),
+        obstacles=[
+            Obstacle("sphere", (2.0, 0.0, 0.0), radius=0.3, color=(1.0, 0.0, 0.0)),
+            Obstacle("box", (2.5, 0.9, 0.0), size=(0.6, 0.6, 0.5), color=(0.0, 0.0, 1.0)),
+        ],
+    )
+    with Simulator(world, RigConfig()) as sim:
+        for x0 in (0.0, 0.6):
+            sim.set_pose((x0, 0.0, 0.0))
+            cam = sim.rig.camera.model()
+            rows, has = key_obstacle_pixels(ground_truth_mask(sim.render().floor))
+            # the ball's centre column, and the box's (its near face at x = 2.2, centre y = 0.9)
+            u_ball = round(float(project_world(cam, sim.T_world_optical(), [[1.7, 0.0, 0.0]])[0][0, 0]))
+            u_box = round(float(project_world(cam, sim.T_world_optical(), [[2.2, 0.9, 0.0]])[0][0, 0]))
+            pts, ok = backproject_to_floor(
+                cam, sim.T_world_optical(), [[u_ball, rows[u_ball]], [u_box, rows[u_box]]]
+            )
+            assert has[u_ball] and has[u_box] and ok.all()
+            # one image row spans under 3 cm of floor at these ranges
+            assert 1.7 - 0.005 <= pts[0, 0] <= 1.7 + 0.03, pts[0]
+            assert 2.2 - 0.005 <= pts[1, 0] <= 2.2 + 0.03, pts[1]
+            # the rendered floor plane alone reaches much farther under the ball
+            ids = sim.render_geom_ids()
+            raw, _ = key_obstacle_pixels(ground_truth_mask(np.isin(ids, sim._scene.floor_geoms)))
+            far, _ = backproject_to_floor(cam, sim.T_world_optical(), [[u_ball, raw[u_ball]]])
+            assert far[0, 0] > 1.9

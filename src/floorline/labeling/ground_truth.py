@@ -19,7 +19,9 @@ def bottom_run_length(flags: NDArray[np.bool_]) -> NDArray[np.int64]:
 
 def ground_truth_mask(floor: NDArray[np.bool_]) -> NDArray[np.uint8]:
     """H×W uint8 mask: per column, the floor pixels from the bottom up to the first non-floor pixel are 1
-    (drivable), everything above is 0. Floor seen *beyond* an obstacle (above it in the image) stays 0:
+    (drivable), everything above is 0. ``floor`` is the simulator's ``Render.floor``: floor the robot
+    could stand on, so the floor it sees beneath an overhang (a ball, a bench board) is not floor here
+    and the column's drivable run ends where the robot would meet the solid. Floor seen *beyond* an obstacle (above it in the image) stays 0:
     the robot cannot drive through the obstacle to reach it, and the weak labels make the same cut.
     """
     floor = np.asarray(floor)

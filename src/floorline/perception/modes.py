@@ -190,7 +190,9 @@ class SegmenterPerception(Perception):
 
 
 class OraclePerception(Perception):
-    """``oracle``: the simulator's floor mask, column-wise free space, through the same column scan."""
+    """``oracle``: the simulator's drivable-floor mask, column-wise free space, through the same column
+    scan. The mask leaves out the floor beneath overhangs (``Render.floor``): a perfect segmenter of
+    *drivable* floor, which is what the lidar's contact-projected weak labels teach."""
 
     name = "oracle"
     uses_camera = True

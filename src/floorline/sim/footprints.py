@@ -129,6 +129,60 @@ class Footprints:
             best = np.minimum(best, _convex_polygon_distance(p, poly))
         return best
 
+    def covers(self, xy: ArrayLike, hidden: ArrayLike = (), walls: bool = True) -> NDArray[np.bool_]:
+        """(N,) True where a world point (N, 2) lies inside (or on) a footprint.
+
+        ``hidden``: obstacle indices ignored (not yet appeared); ``walls=False`` skips the walls (group
+        −1), whose vertical faces hide nothing beneath them. Each footprint tests only the points inside
+        its bounding box, so a frame's worth of points (10^5) costs milliseconds, not a points × shapes
+        array.
+        """
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(p), dtype=bool)
+        if len(p) == 0:
+            return out
+        hidden_ids = set(int(h) for h in np.asarray(list(hidden), dtype=np.int64).ravel())
+        lo, hi = p.min(axis=0), p.max(axis=0)
+
+        def skip(g: int) -> bool:
+            return g in hidden_ids or (not walls and g < 0)
+
+        def near(cx: float, cy: float, rx: float, ry: float) -> NDArray[np.int64] | None:
+            # indices of the points inside the axis-aligned box [cx ± rx] × [cy ± ry], or None
+            if cx + rx < lo[0] or cx - rx > hi[0] or cy + ry < lo[1] or cy - ry > hi[1]:
+                return None
+            idx = np.flatnonzero((np.abs(p[:, 0] - cx) <= rx) & (np.abs(p[:, 1] - cy) <= ry) & ~out)
+            return idx if len(idx) else None
+
+        for (cx, cy, yaw, hx, hy), g in zip(self.rects, self.rect_group):
+            if skip(int(g)):
+                continue
+            c, s = math.cos(yaw), math.sin(yaw)
+            # the rotated rectangle's axis-aligned half extents
+            idx = near(cx, cy, abs(c) * hx + abs(s) * hy, abs(s) * hx + abs(c) * hy)
+            if idx is None:
+                continue
+            dx, dy = p[idx, 0] - cx, p[idx, 1] - cy
+            out[idx] = (np.abs(c * dx + s * dy) <= hx) & (np.abs(-s * dx + c * dy) <= hy)
+        for (cx, cy, r), g in zip(self.circles, self.circle_group):
+            if skip(int(g)):
+                continue
+            idx = near(cx, cy, r, r)
+            if idx is not None:
+                out[idx] = (p[idx, 0] - cx) ** 2 + (p[idx, 1] - cy) ** 2 <= r * r
+        for poly, g in zip(self.polygons, self.polygon_group):
+            if skip(int(g)) or len(poly) < 3:
+                continue  # a degenerate hull (a point or a segment) covers no area
+            c0, c1 = poly.min(axis=0), poly.max(axis=0)
+            idx = near(*((c0 + c1) / 2), *((c1 - c0) / 2))
+            if idx is None:
+                continue
+            e = np.roll(poly, -1, axis=0) - poly
+            ap = p[idx, None, :] - poly[None, :, :]
+            # counter-clockwise hull: inside where every edge has the point on its left
+            out[idx] = ((e[None, :, 0] * ap[..., 1] - e[None, :, 1] * ap[..., 0]) >= 0).all(axis=1)
+        return out
+
 
 def _rect_distances(p: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
     """(N, R) distances (m) from points (N, 2) to rectangles (R, 5: cx, cy, yaw, hx, hy); 0 inside."""

@@ -2,8 +2,10 @@
 
 Frames (REP 103): world/``map`` x forward, y left, z up; the robot pose is ``(x, y, yaw)`` of
 ``base_link`` on the floor. Images follow the rig's undistorted pinhole model exactly (fx, fy, cx, cy);
-``Render.floor`` marks the pixels whose nearest surface is the floor plane (the ground truth that
-labels are scored against). Lidar ranges are in the lidar frame, in ``LidarMount.angles()`` order.
+``Render.floor`` marks the pixels that see floor the robot could drive on (the ground truth that
+labels are scored against): the floor plane or a decal, less the floor under an obstacle's part within
+the robot's height band (beneath a ball's overhang, a bench's board, a lying capsule), which the camera
+sees but the robot cannot reach. Lidar ranges are in the lidar frame, in ``LidarMount.angles()`` order.
 """
 
 from __future__ import annotations
@@ -44,8 +46,9 @@ def _close_all() -> None:
 
 @dataclass(frozen=True)
 class Render:
-    """One camera frame: ``rgb`` (H, W, 3) uint8 and ``floor`` (H, W) bool (pixel sees the floor plane;
-    None when the render skipped the ground truth)."""
+    """One camera frame: ``rgb`` (H, W, 3) uint8 and ``floor`` (H, W) bool (pixel sees drivable floor:
+    the floor plane or a decal, not under an obstacle within the robot's height band; None when the
+    render skipped the ground truth)."""
 
     rgb: NDArray[np.uint8]
     floor: NDArray[np.bool_] | None
@@ -72,6 +75,7 @@ class Simulator:
         self._rng = np.random.default_rng(seed)
         self._footprints = Footprints.from_primitives(self._scene.primitives, ROBOT_HEIGHT_BAND_M)
         self._renderer: mujoco.Renderer | None = None
+        self._pixel_rays: NDArray[np.float64] | None = None  # (H·W, 3) optical-frame rays, row-major
         self._scene_option = mujoco.MjvOption()
         # Lidar: beam directions in the lidar frame, rays only against walls and obstacles.
         ang = rig.lidar.angles()
@@ -278,7 +282,33 @@ class Simulator:
             return Render(rgb=rgb, floor=None)
         ids = self._segment(r)
         # floor = the plane and the decals lying on it (flat patches are drivable floor)
-        return Render(rgb=rgb, floor=np.isin(ids, self._scene.floor_geoms))
+        floor = np.isin(ids, self._scene.floor_geoms)
+        return Render(rgb=rgb, floor=floor & ~self._under_obstacles(floor))
+
+    def _under_obstacles(self, floor: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """(H, W) True at the ``floor`` pixels whose floor point lies inside an obstacle's footprint.
+
+        The camera sees the floor beneath an overhang (a ball's lower half, a bench board, a lying
+        capsule) up to where its outline meets the floor, behind the solid's nearest point. Scored as
+        drivable, that floor would put the obstacle where the robot meets it too late. Footprints are
+        the solids' widest cross-sections within the robot's height band, as for collisions; walls are
+        vertical and hide no floor. Pixel centres follow OpenCV (integer uv).
+        """
+        h, w = floor.shape
+        if self._pixel_rays is None or len(self._pixel_rays) != h * w:
+            vv, uu = np.mgrid[0:h, 0:w]
+            uv = np.column_stack([uu.ravel(), vv.ravel()]).astype(float)
+            self._pixel_rays = self.rig.camera.model().pixel_rays(uv, undistort=False)
+        idx = np.flatnonzero(floor.ravel())
+        T = self.T_world_optical()
+        d = self._pixel_rays[idx] @ T[:3, :3].T
+        down = d[:, 2] < -1e-9  # a floor pixel's ray points down; guard the horizon anyway
+        idx, d = idx[down], d[down]
+        o = T[:3, 3]
+        pts = o[:2] + (-o[2] / d[:, 2])[:, None] * d[:, :2]
+        under = np.zeros(h * w, dtype=bool)
+        under[idx] = self._footprints.covers(pts, self._hidden, walls=False)
+        return under.reshape(h, w)
 
     def render_geom_ids(self) -> NDArray[np.int32]:
         """(H, W) geom id seen at each pixel (-1 = nothing); map to obstacles with :attr:`geom_obstacle`."""
