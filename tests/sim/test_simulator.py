@@ -334,3 +334,23 @@ def test_floor_under_an_overhang_is_not_drivable(tex_dir, simkit):
             raw, _ = key_obstacle_pixels(ground_truth_mask(np.isin(ids, sim._scene.floor_geoms)))
             far, _ = backproject_to_floor(cam, sim.T_world_optical(), [[u_ball, raw[u_ball]]])
             assert far[0, 0] > 1.9
+
+
+def test_floor_under_an_obstacle_yet_to_appear_stays_drivable(tex_dir, simkit):
+    """An obstacle hidden until ``appear_s`` neither renders nor takes floor from the ground truth."""
+    world = simkit.make_world(
+        floor_texture=simkit.grey_png(tex_dir / "grey.png"),
+        obstacles=[Obstacle("sphere", (2.0, 0.0, 0.0), radius=0.3, color=(1.0, 0.0, 0.0), appear_s=5.0)],
+    )
+    with Simulator(world, RigConfig()) as sim:
+        cam = sim.rig.camera.model()
+        u = round(float(project_world(cam, sim.T_world_optical(), [[1.7, 0.0, 0.0]])[0][0, 0]))
+        # the floor points of the centre column from 1.0 m to 2.5 m: all drivable while hidden
+        pts = np.column_stack([np.linspace(1.0, 2.5, 16), np.zeros(16), np.zeros(16)])
+        uv, ok = project_world(cam, sim.T_world_optical(), pts)
+        assert ok.all()
+        rows = np.round(uv[:, 1]).astype(int)
+        assert sim.render().floor[rows, u].all()
+        sim.set_pose((0.0, 0.0, 0.0))
+        sim.step(0.0, 0.0, 6.0)  # past appear_s: the ball is there, and the floor beneath it is not
+        assert not sim.render().floor[rows[(pts[:, 0] > 1.75) & (pts[:, 0] < 2.25)], u].any()
