@@ -52,7 +52,7 @@ if ! $PY -c "import json,sys; m=json.load(open(sys.argv[1]))['models']; sys.exit
 fi
 $FL evaluate "$CANDIDATE" "$WORK/test" --against gt --json > "$WORK/test_metrics.json"
 if [ "${FROM_SCRATCH:-0}" = 1 ]; then
-    $FL export "$WORK/run" --out src/floorline/assets/default_model.onnx
+    $FL export "$WORK/run" --out src/floorline/assets/default_model.onnx --force
 else
     cp "$CANDIDATE" src/floorline/assets/default_model.onnx
 fi
