@@ -3,11 +3,14 @@
 # commands on a 2-core CPU, well under 2 hours (measured: see src/floorline/assets/MODEL_CARD.md).
 # Usage: scripts/train_default_model.sh [WORK_DIR]   (default: data/default-model)
 #
-# Round 4: the bundled model is the round-1 model *refreshed* on a more varied collection: a
-# fine-tune from the round-1 weights (L2-SP towards them) on the training worlds of the new
-# collection, kept only if it beats its base on the held-out training worlds' weak labels.
-#   BASE=...       the model to refresh (default: the round-1 model, from git history)
-#   FROM_SCRATCH=1 train a new model from scratch on the new collection instead (EPOCHS, default 16)
+# Round 6: the bundled model was made with FROM_SCRATCH=1 (56 min end to end): `fast` trained from
+# scratch on the varied collection, kept only if it beats the bundled model on the held-out training
+# worlds' weak labels. Without FROM_SCRATCH, the script reruns round 4's refresh instead: a fine-tune
+# from the round-1 weights (L2-SP towards them), kept only if it beats that base.
+#   FROM_SCRATCH=1 train from scratch (EPOCHS, default 16); the candidate must beat BASE (default: the
+#                  bundled model)
+#   BASE=...       without FROM_SCRATCH: the model to refresh (default: the round-1 model, from git history)
+#   WORKERS=N      worlds collected at once (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
