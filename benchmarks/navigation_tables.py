@@ -1,6 +1,6 @@
-"""Markdown tables of one `floorline bench navigation` run, for BENCHMARKS.md: per mode, by style, by
-the kind each collision touched, and the failures that were not collisions; with ``--site``, the
-per-world table of a ``--protocol site`` run. Reads only the run's summary.json and episodes.jsonl.
+"""Markdown tables of one `floorline bench navigation` run, for BENCHMARKS.md: per mode (the CLI's own
+``markdown_table``), by style, by the kind each collision touched, and the failures that were not
+collisions; with ``--site``, the per-world table of a ``--protocol site`` run. Reads only the run's summary.json and episodes.jsonl.
 
     python benchmarks/navigation_tables.py runs/bench-r6
     python benchmarks/navigation_tables.py runs/bench-r6-site --site
@@ -10,16 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from collections import Counter, defaultdict
 from pathlib import Path
 
 STYLE_ORDER = ("office", "home", "corridor", "field")
 SITE_MODES = ("zero-shot", "model", "oracle", "lidar")
-
-
-def _f(v: float | None, digits: int = 1) -> str:
-    return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}"
 
 
 def _kind(collided_with: str) -> str:
@@ -28,21 +23,9 @@ def _kind(collided_with: str) -> str:
 
 
 def bench_tables(summary: dict, rows: list[dict]) -> str:
-    out = [
-        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m "
-        "| time to goal s | perception ms | planning ms | failures: missed obstacle / false obstacle / planner "
-        "/ controller / recovery exhausted | false cells (within 0.6 m) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for m, p in summary["per_mode"].items():
-        fc = p["failure_causes"]
-        out.append(
-            f"| {m} | {p['episodes']} | {p['success_pct']:.0f} | {p['collision_pct']:.0f} | {_f(p['spl'], 3)} "
-            f"| {_f(p['path_ratio'], 3)} | {_f(p['min_clearance_m'], 3)} / {_f(p['median_min_clearance_m'], 3)} "
-            f"| {_f(p['time_to_goal_s'])} | {_f(p['perception_ms'])} | {_f(p['planning_ms'])} "
-            f"| {fc['missed_obstacle']} / {fc['false_obstacle']} / {fc['planner']} / {fc['controller']} "
-            f"/ {fc['recovery_exhausted']} | {p.get('false_cells')} ({p.get('false_cells_narrow')}) |"
-        )
+    from floorline.bench.navigation import markdown_table
+
+    out = [markdown_table(summary)]
     styles = sorted({r["style"] for r in rows}, key=lambda s: STYLE_ORDER.index(s) if s in STYLE_ORDER else 9)
     out += ["", "| mode | " + " | ".join(styles) + " |", "|---|" + "---|" * len(styles)]
     for m in summary["per_mode"]:

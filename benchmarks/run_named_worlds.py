@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 
 
 def main() -> None:
@@ -21,22 +20,16 @@ def main() -> None:
     ap.add_argument("--model", default="default")
     ap.add_argument("--max-time", type=float, default=120.0)
     a = ap.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from floorline.navigation.episode import run_world
-    from floorline.perception.modes import make_perception
-    from floorline.rig import RigConfig
-    from floorline.worlds.generator import generate_world
+    from floorline.bench.navigation import EpisodeSpec, run_spec
 
-    rig = RigConfig()
-    perception = make_perception(a.mode, rig, model=a.model, threads=1)
-    for name in a.worlds:
+    keep = ("success", "collision", "failure_cause", "collided_with", "time_s", "spl", "min_clearance_m")
+    for k, name in enumerate(a.worlds):
         style, split, seed = name.rsplit("-", 2)
-        world = generate_world(style, int(seed), split)
-        res = run_world(world, rig, a.mode, max_time_s=a.max_time, seed=int(seed), record_every=0,
-                        perception=perception)  # fmt: skip
-        s = res.summary()
-        keep = ("success", "collision", "failure_cause", "collided_with", "time_s", "spl", "min_clearance_m")
-        print(json.dumps({"world": world.name, "mode": a.mode, **{k: s[k] for k in keep}}), flush=True)
+        # the benchmark's own episode: world from (style, seed, split), episode seed = world seed
+        row = run_spec(EpisodeSpec(k, style, int(seed), a.mode, a.model, a.max_time, None, split))
+        print(
+            json.dumps({"world": row["world"], "mode": a.mode, **{key: row[key] for key in keep}}), flush=True
+        )
 
 
 if __name__ == "__main__":

@@ -269,8 +269,8 @@ def markdown_table(result: dict[str, Any]) -> str:
         return "–" if v is None else format(v, fmt)
 
     lines = [
-        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m | time to goal s | perception ms | planning ms | failures: missed obstacle / false obstacle / planner / controller / recovery exhausted |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| mode | episodes | success % | collision % | SPL | path / shortest | min clearance (min / median) m | time to goal s | perception ms | planning ms | failures: missed obstacle / false obstacle / planner / controller / recovery exhausted | false cells (within 0.6 m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for mode, m in result["per_mode"].items():
         lines.append(
@@ -278,6 +278,6 @@ def markdown_table(result: dict[str, Any]) -> str:
             f"{f(m['path_ratio'], '.3f')} | {f(m['min_clearance_m'], '.3f')} / {f(m['median_min_clearance_m'], '.3f')} | "
             f"{f(m['time_to_goal_s'], '.1f')} | {f(m['perception_ms'], '.1f')} | {f(m['planning_ms'], '.1f')} | "
             + " / ".join(str(m["failure_causes"].get(c, 0)) for c in FAILURE_CAUSES)
-            + " |"
+            + f" | {f(m.get('false_cells'), 'd')} ({f(m.get('false_cells_narrow'), 'd')}) |"
         )
     return "\n".join(lines)
