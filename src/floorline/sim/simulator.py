@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from floorline.geometry.camera import backproject_to_floor
 from floorline.geometry.transforms import pose2d_to_T
 from floorline.rig import RigConfig
 from floorline.sim.errors import SimError
@@ -75,7 +76,6 @@ class Simulator:
         self._rng = np.random.default_rng(seed)
         self._footprints = Footprints.from_primitives(self._scene.primitives, ROBOT_HEIGHT_BAND_M)
         self._renderer: mujoco.Renderer | None = None
-        self._pixel_rays: NDArray[np.float64] | None = None  # (H·W, 3) optical-frame rays, row-major
         self._scene_option = mujoco.MjvOption()
         # Lidar: beam directions in the lidar frame, rays only against walls and obstacles.
         ang = rig.lidar.angles()
@@ -295,19 +295,11 @@ class Simulator:
         vertical and hide no floor. Pixel centres follow OpenCV (integer uv).
         """
         h, w = floor.shape
-        if self._pixel_rays is None or len(self._pixel_rays) != h * w:
-            vv, uu = np.mgrid[0:h, 0:w]
-            uv = np.column_stack([uu.ravel(), vv.ravel()]).astype(float)
-            self._pixel_rays = self.rig.camera.model().pixel_rays(uv, undistort=False)
         idx = np.flatnonzero(floor.ravel())
-        T = self.T_world_optical()
-        d = self._pixel_rays[idx] @ T[:3, :3].T
-        down = d[:, 2] < -1e-9  # a floor pixel's ray points down; guard the horizon anyway
-        idx, d = idx[down], d[down]
-        o = T[:3, 3]
-        pts = o[:2] + (-o[2] / d[:, 2])[:, None] * d[:, :2]
+        uv = np.column_stack([idx % w, idx // w]).astype(float)
+        pts, ok = backproject_to_floor(self.rig.camera.model(), self.T_world_optical(), uv)
         under = np.zeros(h * w, dtype=bool)
-        under[idx] = self._footprints.covers(pts, self._hidden, walls=False)
+        under[idx[ok]] = self._footprints.covers(pts[ok, :2], self._hidden, walls=False)
         return under.reshape(h, w)
 
     def render_geom_ids(self) -> NDArray[np.int32]:
