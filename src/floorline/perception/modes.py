@@ -80,8 +80,8 @@ class Perception(abc.ABC):
     #: 0.06 m 12/16, trading one collision for four blockages by the nearer, conservative cells.
     overhang_height_m = 0.0
     #: Least speed (m/s) the controller's clearance regulation may leave (``SpeedLimits``); 0: none.
-    #: The camera modes keep 0: the floor was chosen with the lidar alone, and it was not measured
-    #: with a camera on train-split worlds.
+    #: The camera modes keep 0: on 24 train-split worlds ``model`` reached 13 arrivals without a floor
+    #: and 14 with 0.1 m/s, with one collision more, inside the run-to-run spread (BENCHMARKS.md).
     regulated_min_speed_mps = 0.0
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
