@@ -5,13 +5,16 @@ keeps a lone cell (``CostmapConfig.denoise_keep_logodds``; sweep ``r5``).
 A planar lidar cuts every object at 0.2 m. Where an object is wider above or below that plane than
 at it (a chair's seat over its legs, a lamp's base under its pole), the scan shows a thin return and
 the robot meets the object sooner than the map says. Train-split worlds have chairs and tables (thin
-legs under a wider seat or top) but no lamps, so the padding's cost (narrower gaps) and part of its
-benefit show here. No test-split world takes part.
+legs under a wider seat or top) and, since round 6, pedestal tables and coat stands (a pole on a flat
+base below the scan plane; the test split's floor lamps are built the same way). The padding's cost
+(narrower gaps) and its benefit both show here. No test-split world takes part.
 
     python benchmarks/choose_lidar_costmap.py --sweep r4 --worlds 24 --seed 9100 --max-time 90 --workers 2 \
         --out benchmarks/results/lidar-costmap-choice.json
     python benchmarks/choose_lidar_costmap.py --sweep r5 --worlds 80 --seed 9300 --max-time 120 --workers 2 \
         --out benchmarks/results/lidar-denoise-keep-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r6 --worlds 40 --seed 9600 --max-time 120 --workers 2 \
+        --out benchmarks/results/lidar-pad-r6-choice.json
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from collections import Counter
 from pathlib import Path
 
 from _pool import run_jobs, write_json
@@ -34,6 +38,12 @@ SWEEPS = {
     # seen; keep a cell alone once its log-odds has reached a level noise does not reach
     "r5": (("denoise", 2, 0.0, INF), ("denoise, keep >= 2.0", 2, 0.0, 2.0), ("denoise, keep >= 3.0", 2, 0.0, 3.0),
            ("no denoise", 1, 0.0, INF)),
+    # round 6: the train split gained pedestal tables and coat stands (a pole on a flat base below the
+    # scan plane, as a floor lamp's). Denoise drops a lone pole cell before padding could see it, so
+    # the padded variants keep a lone cell once it is credible beyond noise (log-odds 2.0).
+    "r6": (("denoise, no pad", 2, 0.0, INF), ("keep >= 2.0, pad 0.10", 2, 0.10, 2.0),
+           ("keep >= 2.0, pad 0.16", 2, 0.16, 2.0), ("keep >= 2.0, pad 0.22", 2, 0.22, 2.0),
+           ("no denoise, pad 0.16", 1, 0.16, INF)),
 }  # fmt: skip
 
 
@@ -54,7 +64,7 @@ def run_one(args: tuple[str, int, str, int, float, float, float]) -> dict:
     res = run_world(world, rig, "lidar", max_time_s=max_time, seed=seed, perception=perception)
     return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
             "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
-            "collided_with": res.collided_with}  # fmt: skip
+            "collided_with": res.collided_with, "min_clearance_m": res.min_clearance_m}  # fmt: skip
 
 
 def main() -> None:
@@ -75,7 +85,10 @@ def main() -> None:
         rs = [r for r in rows if r["variant"] == lab]
         table[lab] = {"episodes": len(rs), "success": sum(r["success"] for r in rs),
                       "collisions": sum(r["collision"] for r in rs),
-                      "spl": round(sum(r["spl"] for r in rs) / len(rs), 3)}  # fmt: skip
+                      "spl": round(sum(r["spl"] for r in rs) / len(rs), 3),
+                      "causes": dict(Counter(r["cause"] for r in rs if r["cause"])),
+                      "collided_with": dict(Counter((r["collided_with"] or "").split(" #")[0]
+                                                    for r in rs if r["collision"]))}  # fmt: skip
     best = max(table, key=lambda k: (table[k]["success"], -table[k]["collisions"], table[k]["spl"]))
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip

@@ -354,3 +354,21 @@ def test_floor_under_an_obstacle_yet_to_appear_stays_drivable(tex_dir, simkit):
         sim.set_pose((0.0, 0.0, 0.0))
         sim.step(0.0, 0.0, 6.0)  # past appear_s: the ball is there, and the floor beneath it is not
         assert not sim.render().floor[rows[(pts[:, 0] > 1.75) & (pts[:, 0] < 2.25)], u].any()
+
+
+def test_a_planar_scan_meets_a_coat_stand_at_its_pole_and_the_robot_at_its_base(tex_dir, simkit):
+    """A coat stand at x = 2: the 0.2 m scan plane cuts its 1.8 cm pole, so the beam straight ahead
+    returns 2 − 0.018 m; the referee's footprint is the 3 cm base disc of radius 0.25 m, so a robot
+    centre at x = 1.5 is 0.5 − 0.25 m from it (closed forms of the coat stand's parts)."""
+    world = simkit.make_world(
+        floor_texture=simkit.grey_png(tex_dir / "grey.png"),
+        obstacles=[Obstacle("coatstand", (2.0, 0.0, 0.0), size=(0.5, 0.5, 1.8), color=(0.2, 0.2, 0.2))],
+    )
+    rig = simkit.small_rig(noise=0.0)
+    with Simulator(world, rig) as sim:
+        sim.set_pose((0.0, 0.0, 0.0))
+        ang = sim.rig.lidar.angles()
+        ahead = sim.scan()[np.argmin(np.abs(ang))]
+        lidar_x = rig.lidar.forward_m
+        assert ahead == pytest.approx(2.0 - 0.018 - lidar_x, abs=2e-3)
+        assert sim.clearance((1.5, 0.0)) == pytest.approx(0.5 - 0.25, abs=1e-6)

@@ -8,6 +8,7 @@ from scipy import ndimage
 
 from floorline.mapping.prior_map import PriorMap
 from floorline.sim.footprints import Footprints
+from floorline.worlds.appearance import AppearanceOptions
 from floorline.worlds.field import PASSAGE_RADIUS_M, ZONE_M, cellular_field
 from floorline.worlds.generator import STYLES, generate_world, path_exists
 from floorline.worlds.schema import obstacle_primitives
@@ -40,7 +41,8 @@ def test_every_field_has_a_passage_for_a_half_metre_robot(seed, split):
 
 @pytest.mark.parametrize(("seed", "split"), CASES[::3])
 def test_start_and_goal_on_opposite_ends_and_field_is_dense(seed, split):
-    w = generate_world("field", seed, split)
+    # without the appearance pass: its distractors (anywhere, any size) are not the field's posts
+    w = generate_world("field", seed, split, appearance=AppearanceOptions.off())
     W = max(max(s[0], s[2]) for s in w.walls.segments)  # the enclosure's inner x extent
     sx, gx = w.start[0], w.goal[0]
     ends = sorted([sx, gx])

@@ -249,7 +249,8 @@ def test_table_is_top_and_four_legs():
 
 
 @pytest.mark.parametrize(
-    "shape", ["chair", "shelf", "sofa", "desk", "stool", "bed", "cabinet", "lamp", "bench"]
+    "shape",
+    ["chair", "shelf", "sofa", "desk", "stool", "bed", "cabinet", "lamp", "bench", "pedestal", "coatstand"],
 )
 def test_furniture_parts_stay_inside_their_size(shape):
     """Every part lies within the stated full extents (checked on footprints and heights)."""
@@ -276,6 +277,19 @@ def test_furniture_parts_stay_inside_their_size(shape):
         assert np.all(np.abs(pts[:, 0]) <= size[0] / 2 + 1e-9) and np.all(
             np.abs(pts[:, 1]) <= size[1] / 2 + 1e-9
         )
+
+
+@pytest.mark.parametrize("shape", ["lamp", "pedestal", "coatstand"])
+def test_pole_kinds_are_wider_below_a_planar_scan_than_at_it(shape):
+    """A floor lamp, a pedestal table and a coat stand stand on a flat base under 5 cm high that
+    reaches several times farther than the pole a 0.2 m scan plane cuts."""
+    ob = Obstacle(shape, (0.0, 0.0, 0.0), size=(0.5, 0.5, 1.6 if shape != "pedestal" else 0.74))
+    parts = obstacle_primitives(ob)
+    at_scan = [p for p in parts if p.z_range()[0] <= 0.2 <= p.z_range()[1]]
+    base = [p for p in parts if p.z_range()[1] <= 0.05]
+    assert len(at_scan) == 1 and len(base) == 1
+    pole_r, base_r = at_scan[0].footprint()[2], base[0].footprint()[2]
+    assert pole_r <= 0.03 and base_r >= 4 * pole_r
 
 
 def test_primitive_distance_box_and_circle():

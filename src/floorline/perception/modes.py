@@ -133,7 +133,9 @@ class SegmenterPerception(Perception):
     and ``confidence_weighting``, each obstacle ray's occupancy increment is scaled by how sure the
     network is that the pixels above the key pixel are *not* floor:
     ``w = clip(2·mean(1 − P) − 1, 0, 1)`` over ``confidence_rows`` rows starting ``confidence_offset``
-    rows above it (0 at a coin toss, 1 when certain). The offset skips the junction itself, where even
+    rows above it (0 at a coin toss, 1 when certain). With a ``floor_threshold`` τ other than 0.5 a pixel
+    is floor only when ``P ≥ τ``, and the weight becomes ``clip((τ − mean P) / τ, 0, 1)`` (the same
+    formula at τ = 0.5). The offset skips the junction itself, where even
     a sure network passes through 0.5 over a few pixels (measured on the bundled model: 0.5–0.6 at the
     key pixel, 0.9–1.0 from 4 px above it on walls and boxes). A thin speckle, floor again a few pixels
     up, then needs many more sightings to become credible, while a confident obstacle counts nearly
@@ -141,10 +143,19 @@ class SegmenterPerception(Perception):
     """
 
     uses_camera = True
+    #: P(drivable) at and above which a pixel is floor (0.5: the network's own argmax).
+    floor_threshold = 0.5
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
-                 confidence_rows: int = 8, confidence_offset: int = 4, **kw: Any) -> None:  # fmt: skip
+                 confidence_rows: int = 8, confidence_offset: int = 4,
+                 floor_threshold: float | None = None, **kw: Any) -> None:  # fmt: skip
         super().__init__(rig, **kw)
+        if floor_threshold is not None:
+            if not 0.0 < float(floor_threshold) < 1.0:
+                raise PerceptionInputError(
+                    f"must lie in (0, 1), got {floor_threshold!r}", field="floor_threshold"
+                )
+            self.floor_threshold = float(floor_threshold)
         self.segmenter = segmenter
         self.name = name
         self.confidence_weighting = confidence_weighting
@@ -167,8 +178,8 @@ class SegmenterPerception(Perception):
         k, o = self.confidence_rows, self.confidence_offset
         # rows r-o, ..., r-o-k+1 (the non-drivable side of the junction), clipped to the image
         idx = np.clip(r[:, None] - o - np.arange(k)[None, :], 0, h - 1)
-        p_nd = 1.0 - prob[idx, cols[:, None]].mean(axis=1)
-        weight = np.clip(2.0 * p_nd - 1.0, 0.0, 1.0)
+        tau = self.floor_threshold
+        weight = np.clip((tau - prob[idx, cols[:, None]].mean(axis=1)) / tau, 0.0, 1.0)
         return np.where(np.asarray(rays.is_obstacle) & np.asarray(has)[cols], weight, 1.0)
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
@@ -181,6 +192,8 @@ class SegmenterPerception(Perception):
         weights = None
         if self.confidence_weighting and hasattr(self.segmenter, "predict_with_confidence"):
             mask, prob = self.segmenter.predict_with_confidence(rgb)
+            if self.floor_threshold != 0.5:
+                mask = (prob >= self.floor_threshold).astype(np.uint8)
             rays = self._mask_rays(mask, pose)
             weights = self._weights(mask, prob, rays)
         else:

@@ -218,6 +218,8 @@ def try_generate_field(
         placed += 1
         n_appear += ob.appear_s is not None
 
+    if n_appear == 0:
+        return None  # every world has an obstacle its robot can only learn about by looking
     yaw_to_goal = math.degrees(math.atan2(goal_xy[1] - start_xy[1], goal_xy[0] - start_xy[0]))
     world = World(
         name=name,

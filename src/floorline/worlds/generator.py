@@ -15,7 +15,7 @@ Appearance and object kinds come from the split's partition (``textures_for_spli
 worlds look unseen. Start and goal are ≥ 5 m apart (straight line) and joined by a path passable
 for a robot disc of radius 0.2 m, checked on a 5 cm grid by connected-component search (the
 breadth-first reachability set) over the cells whose clearance exceeds the radius plus a margin.
-One to three obstacles are put on or beside the straight start–goal line, some with ``appear_s``,
+One to three obstacles are put on or beside the straight start–goal line, at least one with ``appear_s``,
 so a planner that ignores what it sees collides.
 
 Mesh obstacles reference small OBJ files this module writes (deterministically) into a per-world
@@ -78,20 +78,23 @@ _ROUTE_KINDS = (
     "stool",
     "mesh:rock",
     "lamp",
+    "coatstand",
 )
 _STYLE_KINDS = {
     "office": {
         "desk": 3, "chair": 3, "shelf": 2, "cabinet": 2, "box": 2, "cylinder": 1, "mesh:plant": 1,
         "table": 1, "stool": 1, "lamp": 1, "mesh:vase": 1, "capsule": 1, "sphere": 1, "bench": 1, "mesh:rock": 1,
+        "pedestal": 1, "coatstand": 1,
     },
     "home": {
         "sofa": 2, "bed": 2, "table": 2, "chair": 3, "lamp": 2, "mesh:plant": 2, "mesh:vase": 1, "shelf": 1,
         "cabinet": 1, "stool": 2, "box": 1, "sphere": 1, "desk": 1, "bench": 1, "cylinder": 1, "mesh:rock": 1,
-        "capsule": 1,
+        "capsule": 1, "pedestal": 1, "coatstand": 1,
     },
     "corridor": {
         "box": 3, "cylinder": 2, "bench": 2, "shelf": 1, "cabinet": 2, "mesh:plant": 2, "capsule": 2,
         "sphere": 1, "mesh:rock": 1, "mesh:vase": 1, "chair": 1, "stool": 1, "lamp": 1,
+        "pedestal": 1, "coatstand": 1,
     },
 }  # fmt: skip
 
@@ -497,6 +500,8 @@ def _make_object(
         "bed": lambda: (_u(rng, 1.4, 1.8), _u(rng, 1.9, 2.1), _u(rng, 0.9, 1.1)),
         "bench": lambda: (_u(rng, 1.0, 1.6), _u(rng, 0.35, 0.45), _u(rng, 0.42, 0.48)),
         "lamp": lambda: (s := _u(rng, 0.3, 0.45), s, _u(rng, 1.4, 1.7)),
+        "pedestal": lambda: (s := _u(rng, 0.5, 0.8), s, _u(rng, 0.7, 0.76)),
+        "coatstand": lambda: (s := _u(rng, 0.35, 0.5), s, _u(rng, 1.6, 1.9)),
     }
     if kind == "cylinder":
         return Obstacle("cylinder", pose, radius=_u(rng, 0.1, 0.3), height=_u(rng, 0.4, 1.0), **kw)
@@ -707,6 +712,10 @@ def _try_generate(
         n_appear += ob.appear_s is not None
 
     if not _connected(ras, clear, start_xy, goal_xy):
+        return None
+    if n_appear == 0:
+        # no route obstacle placed, or none that appears late: the world would not test what the
+        # robot sees against what its plan knows; try again
         return None
     world = World(
         name=name,

@@ -42,6 +42,8 @@ FURNITURE_SHAPES: tuple[str, ...] = (
     "cabinet",
     "lamp",
     "bench",
+    "pedestal",
+    "coatstand",
 )
 SHAPES: tuple[str, ...] = PRIMITIVE_SHAPES + FURNITURE_SHAPES
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".stl")
@@ -279,7 +281,8 @@ def obstacle_primitives(obstacle: Obstacle, base_dir: Path | None = None) -> lis
     table = top + 4 legs; desk = top + 2 side panels + modesty panel; chair = seat + 4 legs + back;
     stool = round seat + 3 legs; bench = board + 2 end slabs; shelf = 2 sides + back + 4 boards;
     cabinet = plinth + body; sofa = base + back + 2 arms; bed = frame + mattress + headboard;
-    lamp = base disc + pole + shade. With ``base_dir``, relative texture/mesh paths become absolute.
+    lamp = base disc + pole + shade; pedestal (a bistro table) = base disc + column + round top;
+    coatstand = base disc + pole + hook ring. With ``base_dir``, relative texture/mesh paths become absolute.
     """
     ob = obstacle
     color = ob.color if ob.color is not None else DEFAULT_COLOR
@@ -421,6 +424,29 @@ def obstacle_primitives(obstacle: Obstacle, base_dir: Path | None = None) -> lis
             cyl(0, 0, base_t / 2, r * 0.6, base_t / 2),
             cyl(0, 0, base_t + pole_h / 2, max(0.012, r * 0.06), pole_h / 2),
             cyl(0, 0, sz - shade_h / 2, r, shade_h / 2),
+        ]
+    if shape == "pedestal":
+        # A round top on one column; the base disc (a third of the height's worth of stability)
+        # reaches out to 0.7 of the top's radius, 2.5 cm high: below any planar scan.
+        r = min(hx, hy)
+        top_t = min(0.03, sz * 0.05)
+        base_t = 0.025
+        col_h = sz - top_t - base_t
+        return [
+            cyl(0, 0, base_t / 2, r * 0.7, base_t / 2),
+            cyl(0, 0, base_t + col_h / 2, max(0.02, r * 0.1), col_h / 2),
+            cyl(0, 0, sz - top_t / 2, r, top_t / 2),
+        ]
+    if shape == "coatstand":
+        # A pole on a wide, flat base, with a ring of hooks at the top (the ring as one disc).
+        r = min(hx, hy)
+        base_t = 0.03
+        ring_h = 0.06
+        pole_h = sz - base_t
+        return [
+            cyl(0, 0, base_t / 2, r, base_t / 2),
+            cyl(0, 0, base_t + pole_h / 2, 0.018, pole_h / 2),
+            cyl(0, 0, sz - 0.15 - ring_h / 2, r * 0.8, ring_h / 2),
         ]
     raise WorldError(f"unknown shape {shape!r}")
 

@@ -100,6 +100,8 @@ TRAIN_OBJECTS: tuple[str, ...] = (
     "cabinet",
     "mesh:plant",
     "mesh:vase",
+    "pedestal",
+    "coatstand",
 )
 TEST_OBJECTS: tuple[str, ...] = ("sphere", "capsule", "desk", "stool", "bed", "lamp", "bench", "mesh:rock")
 
