@@ -15,6 +15,8 @@ base below the scan plane; the test split's floor lamps are built the same way).
         --out benchmarks/results/lidar-denoise-keep-choice.json
     python benchmarks/choose_lidar_costmap.py --sweep r6 --worlds 40 --seed 9600 --max-time 120 --workers 2 \
         --out benchmarks/results/lidar-pad-r6-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r6b --worlds 40 --seed 9600 --max-time 120 --workers 2 \
+        --out benchmarks/results/lidar-pad-r6b-choice.json
 """
 
 from __future__ import annotations
@@ -44,6 +46,9 @@ SWEEPS = {
     "r6": (("denoise, no pad", 2, 0.0, INF), ("keep >= 2.0, pad 0.10", 2, 0.10, 2.0),
            ("keep >= 2.0, pad 0.16", 2, 0.16, 2.0), ("keep >= 2.0, pad 0.22", 2, 0.22, 2.0),
            ("no denoise, pad 0.16", 1, 0.16, INF)),
+    # round 6, second look at the two best of r6 (same worlds): the wider pad without denoise, and
+    # one pad wider still
+    "r6b": (("no denoise, pad 0.22", 1, 0.22, INF), ("keep >= 2.0, pad 0.28", 2, 0.28, 2.0)),
 }  # fmt: skip
 
 

@@ -15,7 +15,6 @@ modes see only the image; the simulator's ground truth is read by ``oracle`` alo
 from __future__ import annotations
 
 import abc
-import math
 import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Protocol
@@ -224,13 +223,16 @@ class LidarPerception(Perception):
     """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
 
     name = "lidar"
-    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on train-split
-    #: worlds (benchmarks/choose_lidar_costmap.py, 24 worlds): Nav2's denoise and no padding, 21/24
-    #: with 0 collisions, against 20/24 without denoise and 18–20/24 with 2 collisions for pads of
-    #: 0.08–0.16 m. The train split has no lamps, whose low bases a planar scan cannot see.
+    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on 40
+    #: train-split worlds (benchmarks/choose_lidar_costmap.py ``--sweep r6``/``r6b``, seeds
+    #: 9600–9639), once the train split had pedestal tables and coat stands (a pole on a flat base
+    #: below the scan plane): Nav2's denoise, a lone cell kept once its log-odds reached 2.0, and
+    #: thin cells padded to 0.22 m discs reached 36/40 with 1 collision, against 32/40 with 7 for
+    #: denoise without padding (round 5's setting) and 31–35/40 for pads of 0.10–0.28 m. Denoise
+    #: alone drops a lone pole's cell before padding can see it; hence the keep level.
     denoise_min_group = 2
-    thin_pad_m = 0.0
-    denoise_keep_logodds = math.inf
+    thin_pad_m = 0.22
+    denoise_keep_logodds = 2.0
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
     #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
     #: collisions against 3. Keeping a lone cell once its log-odds reached 2.0 or 3.0 (against
