@@ -92,3 +92,24 @@ def test_threshold_one_half_keeps_the_original_weight_formula() -> None:
 def test_threshold_outside_the_open_unit_interval_is_refused(tau: float) -> None:
     with pytest.raises(PerceptionInputError, match="floor_threshold"):
         SegmenterPerception(RigConfig(), FakeSegmenter(RigConfig()), name="model", floor_threshold=tau)
+
+
+def test_threshold_without_confidence_weighting_still_thresholds() -> None:
+    rig = RigConfig()
+    seg = FakeSegmenter(rig)
+    perception = SegmenterPerception(
+        rig, seg, name="model", floor_threshold=0.8, confidence_weighting=False, column_step=1
+    )
+    obs = perception.observe(FrameSource(seg.h, seg.w), np.zeros(3))
+    leg = (obs.rays.columns >= 302) & (obs.rays.columns <= 338)
+    assert obs.weights is None and obs.rays.is_obstacle[leg].all()
+
+
+def test_threshold_needs_a_segmenter_that_reports_its_confidence() -> None:
+    class MaskOnly:
+        def predict(self, rgb: np.ndarray) -> np.ndarray:
+            return np.ones(rgb.shape[:2], np.uint8)
+
+    with pytest.raises(PerceptionInputError, match=r"floor_threshold.*MaskOnly"):
+        SegmenterPerception(RigConfig(), MaskOnly(), name="classic", floor_threshold=0.8)
+    SegmenterPerception(RigConfig(), MaskOnly(), name="classic", floor_threshold=0.5)  # the argmax: fine

@@ -155,6 +155,12 @@ class SegmenterPerception(Perception):
                     f"must lie in (0, 1), got {floor_threshold!r}", field="floor_threshold"
                 )
             self.floor_threshold = float(floor_threshold)
+            if self.floor_threshold != 0.5 and not hasattr(segmenter, "predict_with_confidence"):
+                raise PerceptionInputError(
+                    f"{floor_threshold!r} needs a segmenter that reports P(drivable); "
+                    f"{type(segmenter).__name__} gives only its mask",
+                    field="floor_threshold",
+                )
         self.segmenter = segmenter
         self.name = name
         self.confidence_weighting = confidence_weighting
@@ -189,12 +195,14 @@ class SegmenterPerception(Perception):
             return Observation(None, rgb=rgb, note=bad)
         t0 = time.perf_counter()
         weights = None
-        if self.confidence_weighting and hasattr(self.segmenter, "predict_with_confidence"):
+        thresholded = self.floor_threshold != 0.5
+        if (self.confidence_weighting or thresholded) and hasattr(self.segmenter, "predict_with_confidence"):
             mask, prob = self.segmenter.predict_with_confidence(rgb)
-            if self.floor_threshold != 0.5:
+            if thresholded:
                 mask = (prob >= self.floor_threshold).astype(np.uint8)
             rays = self._mask_rays(mask, pose)
-            weights = self._weights(mask, prob, rays)
+            if self.confidence_weighting:
+                weights = self._weights(mask, prob, rays)
         else:
             mask = self.segmenter.predict(rgb)
             rays = self._mask_rays(mask, pose)

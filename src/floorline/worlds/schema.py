@@ -426,8 +426,8 @@ def obstacle_primitives(obstacle: Obstacle, base_dir: Path | None = None) -> lis
             cyl(0, 0, sz - shade_h / 2, r, shade_h / 2),
         ]
     if shape == "pedestal":
-        # A round top on one column; the base disc (a third of the height's worth of stability)
-        # reaches out to 0.7 of the top's radius, 2.5 cm high: below any planar scan.
+        # A round top on one column; the base disc reaches out to 0.7 of the top's radius and is
+        # 2.5 cm high, below any planar scan.
         r = min(hx, hy)
         top_t = min(0.03, sz * 0.05)
         base_t = 0.025
@@ -440,13 +440,14 @@ def obstacle_primitives(obstacle: Obstacle, base_dir: Path | None = None) -> lis
     if shape == "coatstand":
         # A pole on a wide, flat base, with a ring of hooks at the top (the ring as one disc).
         r = min(hx, hy)
-        base_t = 0.03
-        ring_h = 0.06
+        base_t = min(0.03, sz * 0.1)
+        ring_h = min(0.06, sz * 0.1)
         pole_h = sz - base_t
+        ring_z = max(sz - 0.15 - ring_h / 2, base_t + ring_h / 2)  # 15 cm below the top when it fits
         return [
             cyl(0, 0, base_t / 2, r, base_t / 2),
-            cyl(0, 0, base_t + pole_h / 2, 0.018, pole_h / 2),
-            cyl(0, 0, sz - 0.15 - ring_h / 2, r * 0.8, ring_h / 2),
+            cyl(0, 0, base_t + pole_h / 2, min(0.018, r * 0.5), pole_h / 2),
+            cyl(0, 0, ring_z, r * 0.8, ring_h / 2),
         ]
     raise WorldError(f"unknown shape {shape!r}")
 
