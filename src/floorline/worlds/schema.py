@@ -18,7 +18,7 @@ from __future__ import annotations
 import functools
 import math
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -415,41 +415,37 @@ def obstacle_primitives(obstacle: Obstacle, base_dir: Path | None = None) -> lis
             box(0, head_d, frame_h + matt_h / 2, hx * 0.97, (hy - head_d) * 0.97, matt_h / 2),
             box(0, -(hy - head_d / 2), sz / 2, hx, head_d / 2, sz / 2),
         ]
-    if shape == "lamp":
-        r = min(hx, hy)
-        base_t = 0.03
-        shade_h = min(0.3, sz * 0.25)
-        pole_h = sz - base_t - shade_h
-        return [
-            cyl(0, 0, base_t / 2, r * 0.6, base_t / 2),
-            cyl(0, 0, base_t + pole_h / 2, max(0.012, r * 0.06), pole_h / 2),
-            cyl(0, 0, sz - shade_h / 2, r, shade_h / 2),
-        ]
-    if shape == "pedestal":
-        # A round top on one column; the base disc reaches out to 0.7 of the top's radius and is
-        # 2.5 cm high, below any planar scan.
-        r = min(hx, hy)
-        top_t = min(0.03, sz * 0.05)
-        base_t = 0.025
-        col_h = sz - top_t - base_t
-        return [
-            cyl(0, 0, base_t / 2, r * 0.7, base_t / 2),
-            cyl(0, 0, base_t + col_h / 2, max(0.02, r * 0.1), col_h / 2),
-            cyl(0, 0, sz - top_t / 2, r, top_t / 2),
-        ]
-    if shape == "coatstand":
-        # A pole on a wide, flat base, with a ring of hooks at the top (the ring as one disc).
-        r = min(hx, hy)
-        base_t = min(0.03, sz * 0.1)
-        ring_h = min(0.06, sz * 0.1)
-        pole_h = sz - base_t
-        ring_z = max(sz - 0.15 - ring_h / 2, base_t + ring_h / 2)  # 15 cm below the top when it fits
-        return [
-            cyl(0, 0, base_t / 2, r, base_t / 2),
-            cyl(0, 0, base_t + pole_h / 2, min(0.018, r * 0.5), pole_h / 2),
-            cyl(0, 0, ring_z, r * 0.8, ring_h / 2),
-        ]
+    if shape in ("lamp", "pedestal", "coatstand"):
+        return _pole_on_base(shape, cyl, min(hx, hy), sz)
     raise WorldError(f"unknown shape {shape!r}")
+
+
+def _pole_on_base(shape: str, cyl: Callable[..., Primitive], r: float, sz: float) -> list[Primitive]:
+    """A flat base disc, a pole from it and one disc higher up, for the kinds built that way: a lamp
+    (base at 0.6 r, shade of radius r on top), a pedestal table (a bistro table: base at 0.7 r,
+    2.5 cm high, a round top) and a coat stand (base of radius r, a hook ring, as one disc, 15 cm
+    below the top when it fits). Every base is lower than 5 cm, below any planar scan; ``r`` is the
+    half of the smaller horizontal extent (m), ``sz`` the height (m)."""
+    if shape == "lamp":
+        base_r, base_t = r * 0.6, 0.03
+        disc_h = min(0.3, sz * 0.25)
+        pole_r, pole_h = max(0.012, r * 0.06), sz - base_t - disc_h
+        disc_r, disc_z = r, sz - disc_h / 2
+    elif shape == "pedestal":
+        base_r, base_t = r * 0.7, 0.025
+        disc_h = min(0.03, sz * 0.05)
+        pole_r, pole_h = max(0.02, r * 0.1), sz - disc_h - base_t
+        disc_r, disc_z = r, sz - disc_h / 2
+    else:  # coatstand: the pole runs through the ring to the top
+        base_r, base_t = r, min(0.03, sz * 0.1)
+        disc_h = min(0.06, sz * 0.1)
+        pole_r, pole_h = min(0.018, r * 0.5), sz - base_t
+        disc_r, disc_z = r * 0.8, max(sz - 0.15 - disc_h / 2, base_t + disc_h / 2)
+    return [
+        cyl(0, 0, base_t / 2, base_r, base_t / 2),
+        cyl(0, 0, base_t + pole_h / 2, pole_r, pole_h / 2),
+        cyl(0, 0, disc_z, disc_r, disc_h / 2),
+    ]
 
 
 def wall_primitives(world: World) -> list[Primitive]:
