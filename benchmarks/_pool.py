@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+from collections import Counter
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -29,3 +30,19 @@ def write_json(path: Path | None, obj: Any) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps(obj, indent=1))
+
+
+def tally(rows: list[dict]) -> dict:
+    """One candidate's episodes: arrivals, collisions, mean SPL (3 decimals), failure causes and the
+    kinds collided with (``collided_with`` without its index)."""
+    return {"episodes": len(rows), "success": sum(r["success"] for r in rows),
+            "collisions": sum(r["collision"] for r in rows),
+            "spl": round(sum(r["spl"] for r in rows) / len(rows), 3),
+            "causes": dict(Counter(r["cause"] for r in rows if r["cause"])),
+            "collided_with": dict(Counter((r["collided_with"] or "").split(" #")[0]
+                                          for r in rows if r["collision"]))}  # fmt: skip
+
+
+def best_key(table: dict) -> Any:
+    """The candidate the train-split sweeps choose: most arrivals, then fewest collisions, then SPL."""
+    return max(table, key=lambda k: (table[k]["success"], -table[k]["collisions"], table[k]["spl"]))

@@ -18,7 +18,7 @@ import json
 import os
 from pathlib import Path
 
-from _pool import run_jobs, write_json
+from _pool import best_key, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 
@@ -57,23 +57,9 @@ def main() -> None:
         (STYLES[i % len(STYLES)], a.seed + i, t, a.max_time, a.model) for i in range(a.worlds) for t in taus
     ]
     rows = run_jobs(run_one, jobs, a.workers)
-    table: dict[str, dict] = {}
-    for t in taus:
-        rs = [r for r in rows if r["threshold"] == t]
-        causes: dict[str, int] = {}
-        for r in rs:
-            if r["cause"]:
-                causes[r["cause"]] = causes.get(r["cause"], 0) + 1
-        table[str(t)] = {"episodes": len(rs), "success": sum(r["success"] for r in rs),
-                         "collisions": sum(r["collision"] for r in rs),
-                         "spl": round(sum(r["spl"] for r in rs) / len(rs), 3), "causes": causes}  # fmt: skip
-
-    def score(t: float) -> tuple:
-        r = table[str(t)]
-        return (r["success"], -r["collisions"], r["spl"])
-
+    table = {str(t): tally([r for r in rows if r["threshold"] == t]) for t in taus}
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "model": a.model, "per_threshold": table,
-           "chosen_threshold": max(taus, key=score),
+           "chosen_threshold": float(best_key(table)),
            "rows": sorted(rows, key=lambda r: (r["threshold"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
     write_json(a.out, out)

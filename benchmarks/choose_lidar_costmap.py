@@ -24,10 +24,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from collections import Counter
 from pathlib import Path
 
-from _pool import run_jobs, write_json
+from _pool import best_key, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
@@ -85,16 +84,8 @@ def main() -> None:
     jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, k, a.max_time)
             for i in range(a.worlds) for lab, g, p, k in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
-    table = {}
-    for lab, *_ in variants:
-        rs = [r for r in rows if r["variant"] == lab]
-        table[lab] = {"episodes": len(rs), "success": sum(r["success"] for r in rs),
-                      "collisions": sum(r["collision"] for r in rs),
-                      "spl": round(sum(r["spl"] for r in rs) / len(rs), 3),
-                      "causes": dict(Counter(r["cause"] for r in rs if r["cause"])),
-                      "collided_with": dict(Counter((r["collided_with"] or "").split(" #")[0]
-                                                    for r in rs if r["collision"]))}  # fmt: skip
-    best = max(table, key=lambda k: (table[k]["success"], -table[k]["collisions"], table[k]["spl"]))
+    table = {lab: tally([r for r in rows if r["variant"] == lab]) for lab, *_ in variants}
+    best = best_key(table)
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
