@@ -182,6 +182,25 @@ def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:
     assert kept[2, 2] and kept[6, 6]
 
 
+def test_a_lone_cell_seen_again_and_again_survives_denoise_through_update() -> None:
+    # The keep level must act in the running costmap, not only when _denoise is called by hand:
+    # one pole hit (one 5 cm cell) per frame from 1.01 m. Each frame adds k_hit / 1.01 m ≈ 0.4 log-odds.
+    cam = np.array([3.0, 3.0])
+    pole = np.array([[4.01, 3.01]])  # inside one cell, off its edges
+    kept = room_costmap(denoise_min_group=2, denoise_keep_logodds=2.0)
+    dropped = room_costmap(denoise_min_group=2)
+    k_hit = kept.config.occupancy.k_hit
+    centre = kept.cell_centers(*kept.cell_of(pole))  # the hit cell's centre, where clearance is 0
+    for frame in range(1, 9):
+        for cm in (kept, dropped):
+            cm.update(hits(cam, pole), cam)
+        level = frame * k_hit / float(np.hypot(*(pole[0] - cam)))
+        # below the keep level denoise drops the lone cell in both; at or above it, only the default does
+        assert (kept.obstacle_clearance(centre)[0] < 1e-6) == (level >= 2.0), frame
+        assert dropped.obstacle_clearance(centre)[0] == pytest.approx(dropped.config.max_distance_m)
+    assert len(kept.credible_points()) == 1 and len(dropped.credible_points()) == 0
+
+
 def test_inflation_cost_closed_form() -> None:
     cfg = CostmapConfig(robot_radius_m=0.2, lethal_margin_m=0.03, inflation_radius_m=1.0, cost_scaling=3.0)
     d = np.array([0.0, 0.229, 0.23, 0.5, 1.0, 1.01])

@@ -306,7 +306,8 @@ class LayeredCostmap:
 
     def _refresh(self, recentered: bool = False) -> UpdateStats:
         raw = self.obstacles.credible_mask()
-        cred = self._denoise(raw)
+        # the log-odds go in too: without them denoise cannot keep a lone cell seen again and again
+        cred = self._denoise(raw, self.obstacles.logodds)
         changed = cred != self._credible
         n_changed = int(changed.sum())
         if n_changed == 0:
