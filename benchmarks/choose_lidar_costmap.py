@@ -17,6 +17,11 @@ base below the scan plane; the test split's floor lamps are built the same way).
         --out benchmarks/results/lidar-pad-r6-choice.json
     python benchmarks/choose_lidar_costmap.py --sweep r6b --worlds 40 --seed 9600 --max-time 120 --workers 2 \
         --out benchmarks/results/lidar-pad-r6b-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r8 --worlds 48 --seed 9700 --max-time 120 --workers 2 \
+        --out benchmarks/results/lidar-r8-choice.json
+
+Until round 8 the costmap never passed its log-odds to denoise, so every "keep >= L" variant of
+r5 and r6 ran as plain denoise: those rows measured the same setting twice (spread, not an effect).
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ from _pool import best_key, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
-#: (label, denoise_min_group, thin_pad_m, denoise_keep_logodds) per sweep (``--sweep``)
+#: (label, denoise_min_group, thin_pad_m, denoise_keep_logodds[, beam_step]) per sweep (``--sweep``);
+#: beam_step is the lidar's (every n-th beam of the 0.25° scan; 2 unless given)
 SWEEPS = {
     # round 4: denoise and the thin-obstacle padding
     "r4": (("denoise, no pad", 2, 0.0, INF), ("no denoise, no pad", 1, 0.0, INF), ("pad 0.08", 1, 0.08, INF),
@@ -48,20 +54,27 @@ SWEEPS = {
     # round 6, second look at the two best of r6 (same worlds): the wider pad without denoise, and
     # one pad wider still
     "r6b": (("no denoise, pad 0.22", 1, 0.22, INF), ("keep >= 2.0, pad 0.28", 2, 0.28, 2.0)),
+    # round 8: the keep level now acts (see the module docstring). Round 5's setting, round 7's as it
+    # ran (denoise, pad 0.22), and as it was meant (keep >= 2.0); a lower keep; a narrower pad; every
+    # beam of the scan (a 2.5 cm pole at 3 m falls between 0.5° beams); no denoise
+    "r8": (("denoise, no pad", 2, 0.0, INF), ("denoise, pad 0.22", 2, 0.22, INF),
+           ("keep >= 2.0, pad 0.22", 2, 0.22, 2.0), ("keep >= 1.5, pad 0.22", 2, 0.22, 1.5),
+           ("keep >= 2.0, pad 0.16", 2, 0.16, 2.0), ("keep >= 2.0, pad 0.22, every beam", 2, 0.22, 2.0, 1),
+           ("no denoise, pad 0.22", 1, 0.22, INF)),
 }  # fmt: skip
 
 
-def run_one(args: tuple[str, int, str, int, float, float, float]) -> dict:
+def run_one(args: tuple[str, int, str, int, float, float, int, float]) -> dict:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
     from floorline.perception.modes import LidarPerception
     from floorline.rig import RigConfig
     from floorline.worlds.generator import generate_world
 
-    style, seed, label, group, pad, keep, max_time = args
+    style, seed, label, group, pad, keep, step, max_time = args
     world = generate_world(style, seed, "train")
     rig = RigConfig()
-    perception = LidarPerception(rig)
+    perception = LidarPerception(rig, beam_step=step)
     perception.denoise_min_group = group
     perception.thin_pad_m = pad
     perception.denoise_keep_logodds = keep
@@ -81,10 +94,10 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
     variants = SWEEPS[a.sweep]
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, lab, g, p, k, a.max_time)
-            for i in range(a.worlds) for lab, g, p, k in variants]  # fmt: skip
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, v[0], v[1], v[2], v[3], v[4] if len(v) > 4 else 2, a.max_time)
+            for i in range(a.worlds) for v in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
-    table = {lab: tally([r for r in rows if r["variant"] == lab]) for lab, *_ in variants}
+    table = {v[0]: tally([r for r in rows if r["variant"] == v[0]]) for v in variants}
     best = best_key(table)
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip

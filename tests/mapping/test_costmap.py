@@ -154,10 +154,10 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
 
     base = CostmapConfig()
     lidar = LidarPerception(RigConfig())
-    # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 2.0, and
+    # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 1.5, and
     # thin cells padded to 0.22 m discs for a pole's base
     assert lidar.costmap_config(base) == replace(
-        base, denoise_min_group=2, thin_pad_m=0.22, denoise_keep_logodds=2.0
+        base, denoise_min_group=2, thin_pad_m=0.22, denoise_keep_logodds=1.5
     )
     lidar.denoise_min_group, lidar.thin_pad_m = 1, 0.12
     cfg = lidar.costmap_config(base)

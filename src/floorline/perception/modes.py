@@ -231,20 +231,21 @@ class LidarPerception(Perception):
     """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
 
     name = "lidar"
-    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on 40
-    #: train-split worlds (benchmarks/choose_lidar_costmap.py ``--sweep r6``/``r6b``, seeds
-    #: 9600–9639), once the train split had pedestal tables and coat stands (a pole on a flat base
-    #: below the scan plane): Nav2's denoise, a lone cell kept once its log-odds reached 2.0, and
-    #: thin cells padded to 0.22 m discs reached 36/40 with 1 collision, against 32/40 with 7 for
-    #: denoise without padding (round 5's setting) and 31–35/40 for pads of 0.10–0.28 m. Denoise
-    #: alone drops a lone pole's cell before padding can see it; hence the keep level.
+    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on 48
+    #: train-split worlds (benchmarks/choose_lidar_costmap.py ``--sweep r8``, seeds 9700–9747),
+    #: which have pedestal tables and coat stands (a pole on a flat base below the scan plane):
+    #: Nav2's denoise keeping a lone cell once its log-odds reached 1.5, thin cells padded to 0.22 m
+    #: discs: 43/48 with no collision, against 42/48 (1) keeping from 2.0, 37/48 (7) for the same
+    #: padding without the keep (round 7 as it ran: the keep level did not reach the costmap then)
+    #: and 35/48 (11) for round 5's denoise without padding. Denoise alone drops a lone pole's
+    #: cell before padding can see it; hence the keep level.
     denoise_min_group = 2
     thin_pad_m = 0.22
-    denoise_keep_logodds = 2.0
+    denoise_keep_logodds = 1.5
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
     #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
-    #: collisions against 3. Keeping a lone cell once its log-odds reached 2.0 or 3.0 (against
-    #: denoise's table legs) gave 77 and 75 against 76: no measurable change, so it stays off.
+    #: collisions against 3. (Round 5's sweep of keeping a lone cell, choose_lidar_costmap.py ``r5``,
+    #: ran as plain denoise: the keep level did not reach the costmap until round 8.)
     regulated_min_speed_mps = 0.1
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
