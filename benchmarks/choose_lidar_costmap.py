@@ -19,6 +19,8 @@ base below the scan plane; the test split's floor lamps are built the same way).
         --out benchmarks/results/lidar-pad-r6b-choice.json
     python benchmarks/choose_lidar_costmap.py --sweep r8 --worlds 48 --seed 9700 --max-time 120 --workers 2 \
         --out benchmarks/results/lidar-r8-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r8b --worlds 48 --seed 9750 --max-time 120 --workers 2 \
+        --out benchmarks/results/lidar-r8b-choice.json
 
 Until round 8 the costmap never passed its log-odds to denoise, so every "keep >= L" variant of
 r5 and r6 ran as plain denoise: those rows measured the same setting twice (spread, not an effect).
@@ -35,8 +37,9 @@ from _pool import best_key, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
-#: (label, denoise_min_group, thin_pad_m, denoise_keep_logodds[, beam_step]) per sweep (``--sweep``);
-#: beam_step is the lidar's (every n-th beam of the 0.25° scan; 2 unless given)
+#: (label, denoise_min_group, thin_pad_m, denoise_keep_logodds[, extras]) per sweep (``--sweep``);
+#: extras set other LidarPerception attributes: beam_step (every n-th beam of the 0.25° scan; 2 unless
+#: given), thin_wall_m and thin_window_m (CostmapConfig's)
 SWEEPS = {
     # round 4: denoise and the thin-obstacle padding
     "r4": (("denoise, no pad", 2, 0.0, INF), ("no denoise, no pad", 1, 0.0, INF), ("pad 0.08", 1, 0.08, INF),
@@ -59,22 +62,33 @@ SWEEPS = {
     # beam of the scan (a 2.5 cm pole at 3 m falls between 0.5° beams); no denoise
     "r8": (("denoise, no pad", 2, 0.0, INF), ("denoise, pad 0.22", 2, 0.22, INF),
            ("keep >= 2.0, pad 0.22", 2, 0.22, 2.0), ("keep >= 1.5, pad 0.22", 2, 0.22, 1.5),
-           ("keep >= 2.0, pad 0.16", 2, 0.16, 2.0), ("keep >= 2.0, pad 0.22, every beam", 2, 0.22, 2.0, 1),
+           ("keep >= 2.0, pad 0.16", 2, 0.16, 2.0), ("keep >= 2.0, pad 0.22, every beam", 2, 0.22, 2.0, {"beam_step": 1}),
            ("no denoise, pad 0.22", 1, 0.22, INF)),
+    # round 8, second look (fresh train worlds): r8's choice stalled where padded lone cells closed a
+    # gap: sparse hits on a wall met at a grazing angle, and a chair's legs (each alone in its 0.35 m
+    # square, though the seat does not reach past them). Cells by a static wall are the wall; a wider
+    # square sees a chair's other legs
+    "r8b": (("keep >= 1.5, pad 0.22 (r8)", 2, 0.22, 1.5),
+            ("r8, cells within 0.10 m of a wall not thin", 2, 0.22, 1.5, {"thin_wall_m": 0.10}),
+            ("r8, within 0.15 m of a wall not thin", 2, 0.22, 1.5, {"thin_wall_m": 0.15}),
+            ("r8, wall 0.10 m, square 0.65 m", 2, 0.22, 1.5, {"thin_wall_m": 0.10, "thin_window_m": 0.65}),
+            ("r8, wall 0.10 m, square 1.0 m", 2, 0.22, 1.5, {"thin_wall_m": 0.10, "thin_window_m": 1.0})),
 }  # fmt: skip
 
 
-def run_one(args: tuple[str, int, str, int, float, float, int, float]) -> dict:
+def run_one(args: tuple[str, int, str, int, float, float, dict, float]) -> dict:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
     from floorline.perception.modes import LidarPerception
     from floorline.rig import RigConfig
     from floorline.worlds.generator import generate_world
 
-    style, seed, label, group, pad, keep, step, max_time = args
+    style, seed, label, group, pad, keep, extras, max_time = args
     world = generate_world(style, seed, "train")
     rig = RigConfig()
-    perception = LidarPerception(rig, beam_step=step)
+    perception = LidarPerception(rig, beam_step=extras.get("beam_step", 2))
+    perception.thin_wall_m = extras.get("thin_wall_m", 0.0)
+    perception.thin_window_m = extras.get("thin_window_m", 0.35)
     perception.denoise_min_group = group
     perception.thin_pad_m = pad
     perception.denoise_keep_logodds = keep
@@ -94,7 +108,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
     variants = SWEEPS[a.sweep]
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, v[0], v[1], v[2], v[3], v[4] if len(v) > 4 else 2, a.max_time)
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, v[0], v[1], v[2], v[3], v[4] if len(v) > 4 else {}, a.max_time)
             for i in range(a.worlds) for v in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
     table = {v[0]: tally([r for r in rows if r["variant"] == v[0]]) for v in variants}

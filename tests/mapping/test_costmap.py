@@ -84,9 +84,12 @@ def test_incremental_distance_field_equals_a_full_recompute() -> None:
         np.testing.assert_allclose(cm._dyn_dist, expect, atol=1e-5)
 
 
-def _brute_padded(cred: np.ndarray, res: float, cfg: CostmapConfig) -> np.ndarray:
+def _brute_padded(
+    cred: np.ndarray, res: float, cfg: CostmapConfig, static: np.ndarray | None = None
+) -> np.ndarray:
     """Independent truth for the padded field: every credible cell's distance, thin ones (counted by
-    brute force over the square neighbourhood) less the pad, floored at 0, capped."""
+    brute force over the square neighbourhood, and ``static[r, c] >= thin_wall_m`` where given) less
+    the pad, floored at 0, capped."""
     k = max(1, round(0.5 * cfg.thin_window_m / res))
     rows, cols = np.nonzero(cred)
     ny, nx = cred.shape
@@ -95,7 +98,7 @@ def _brute_padded(cred: np.ndarray, res: float, cfg: CostmapConfig) -> np.ndarra
     for r, c in zip(rows, cols, strict=True):
         n = int(cred[max(r - k, 0) : r + k + 1, max(c - k, 0) : c + k + 1].sum())
         d = np.hypot(rr - r, cc - c) * res
-        if n <= cfg.thin_max_cells:
+        if n <= cfg.thin_max_cells and (static is None or static[r, c] >= cfg.thin_wall_m):
             d = np.maximum(d - cfg.thin_pad_m, 0.0)
         out = np.minimum(out, d)
     return out
@@ -127,24 +130,62 @@ def test_thin_returns_are_padded_and_walls_are_not() -> None:
     assert plain.obstacle_clearance((centre + np.array([0.0, -0.5]))[None])[0] == pytest.approx(0.5, abs=1e-4)
 
 
-def test_incremental_padded_field_equals_a_brute_force_recompute() -> None:
-    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6)
+def test_sparse_hits_on_a_known_wall_are_not_padded_but_a_pole_beside_it_is() -> None:
+    # A wall met at a grazing angle returns lone hits 0.3 m apart: each alone in its square, so
+    # "thin". With thin_wall_m they are the static wall the scan sees; a pole 0.4 m off it stays thin.
+    cam = np.array([5.0, 3.5])
+    wall_hits = np.column_stack([np.linspace(3.51, 6.51, 11), np.full(11, 5.99)])  # the room's top wall
+    pole = np.array([[5.36, 5.51]])  # between two wall hits' columns, 0.48 m below them
+    costmaps = {w: room_costmap(denoise_min_group=1, thin_pad_m=0.2, thin_wall_m=w) for w in (0.0, 0.1)}
+    for cm in costmaps.values():
+        for _ in range(10):  # the farthest hits (2.9 m) need 7 frames to become credible
+            cm.update(hits(cam, np.vstack([wall_hits, pole])), cam)
+    for w, cm in costmaps.items():
+        pts = cm.credible_points()
+        lone = pts[pts[:, 1] > 5.9]
+        assert len(lone) == 11
+        assert np.all(cm.static_clearance(lone) < 0.1)
+        # half-way between two wall hits and 0.3 m below them: plain distance, or less the pad
+        q = np.array([[lone[0, 0] + 0.15, lone[0, 1] - 0.3]])
+        plain = float(np.min(np.hypot(*(lone - q[0]).T)))
+        expect = plain if w > 0 else plain - 0.2
+        assert cm.obstacle_clearance(q)[0] == pytest.approx(expect, abs=1e-4), w
+        # the pole is padded in both
+        c = cm.cell_centers(*cm.cell_of(pole))
+        below = c + np.array([[0.0, -0.5]])
+        assert cm.obstacle_clearance(below)[0] == pytest.approx(0.5 - 0.2, abs=1e-4), w
+
+
+@pytest.mark.parametrize("thin_wall_m", [0.0, 0.4])
+def test_incremental_padded_field_equals_a_brute_force_recompute(thin_wall_m: float) -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6, thin_wall_m=thin_wall_m)
     rng = np.random.default_rng(5)
     cam = np.array([4.0, 3.0])
+    # with the wall test on, points come near the room's walls too (within 0.4 m of them: never thin)
+    lo, hi = ([2, 1.5], [6, 4.5]) if thin_wall_m == 0 else ([0.1, 0.1], [7.9, 5.9])
     for k in range(12):
-        pts = rng.uniform([2, 1.5], [6, 4.5], (rng.integers(1, 5), 2))
+        pts = rng.uniform(lo, hi, (rng.integers(1, 5), 2))
         if k % 2:  # a short wall now and then, so that cells change between thin and not thin
             x0 = rng.uniform(2, 5)
             pts = np.vstack([pts, np.column_stack([np.linspace(x0, x0 + 0.4, 9), np.full(9, pts[0, 1])])])
         frame = hits(cam, pts) if k % 4 != 3 else free_rays(cam, rng.uniform([2, 1.5], [6, 4.5], (60, 2)))
-        for _ in range(3):  # a cell needs a few hits to become credible
+        for _ in range(3 if thin_wall_m == 0 else 10):  # a cell needs a few hits to become credible
             cm.update(frame, cam)
     # the window here is 14 m over an 8 × 6 m room; compare where the room's cells are
     r, c = np.nonzero(cm._credible)
     r0, r1, c0, c1 = r.min() - 15, r.max() + 16, c.min() - 15, c.max() + 16
+    r0, c0 = max(r0, 0), max(c0, 0)
     sub = cm._credible[r0:r1, c0:c1]
+    # the static field at each window cell's centre, straight from the static layer (independent of
+    # the window's cached copy)
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    centres = cm.obstacles.cell_centers(rr.ravel(), cc.ravel())
+    static = cm.static_clearance(centres).reshape(rr.shape)
+    if thin_wall_m > 0:
+        near_wall = sub & (static < thin_wall_m)
+        assert near_wall.any()  # the case is exercised
     np.testing.assert_allclose(
-        cm._dyn_dist[r0:r1, c0:c1], _brute_padded(sub, cm.resolution, cm.config), atol=1e-5
+        cm._dyn_dist[r0:r1, c0:c1], _brute_padded(sub, cm.resolution, cm.config, static), atol=1e-5
     )
 
 

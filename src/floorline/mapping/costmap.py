@@ -22,8 +22,10 @@ extent of the prior map):
    at one height, and a credible cell with at most ``thin_max_cells`` credible cells within
    ``thin_window_m`` is most likely a *pole* (a floor lamp's, a coat stand's, a pedestal table's),
    whose base lies below the scan plane and reaches farther than the pole. Such cells count as
-   discs of ``thin_pad_m``: their distance field is ``max(d_thin − thin_pad_m, 0)``. A camera sees
-   the floor junction, the base itself, so camera modes leave this off.
+   discs of ``thin_pad_m``: their distance field is ``max(d_thin − thin_pad_m, 0)``. A cell within
+   ``thin_wall_m`` of the static layer's walls is a wall the scan sees, not a pole: a wall met at a
+   grazing angle returns sparse, lone hits, and padding them would narrow every corridor. A camera
+   sees the floor junction, the base itself, so camera modes leave this off.
 5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
@@ -89,6 +91,8 @@ class CostmapConfig:
         thin_max_cells: a credible cell is thin when at most this many credible cells (itself
             included) lie in the square of side ``thin_window_m`` around it.
         thin_window_m: side of that square (m).
+        thin_wall_m: a credible cell whose centre is nearer than this (m) to a static wall cell
+            centre is never thin (0: no such test).
         occupancy: the obstacle layer's log-odds parameters (its resolution is ``resolution``).
     """
 
@@ -105,6 +109,7 @@ class CostmapConfig:
     thin_pad_m: float = 0.0
     thin_max_cells: int = 2
     thin_window_m: float = 0.35
+    thin_wall_m: float = 0.0
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
 
     def __post_init__(self) -> None:
@@ -125,6 +130,7 @@ class CostmapConfig:
                 "thin_window_m",
                 "must be positive",
             ),
+            (0 <= self.thin_wall_m < self.max_distance_m, "thin_wall_m", "must be in [0, max_distance_m)"),
         )
         for ok, name, why in checks:
             if not ok:
@@ -234,6 +240,7 @@ class LayeredCostmap:
         self.obstacles = OccupancyGrid(self.origin, (self.window_cells, self.window_cells), cfg.occupancy)
         self._credible = np.zeros((self.window_cells,) * 2, dtype=bool)
         self._dyn_dist = np.full((self.window_cells,) * 2, cfg.max_distance_m, dtype=np.float32)
+        self._static_win = np.zeros((self.window_cells,) * 2, dtype=np.float32)
         centre = (
             np.asarray(start_xy, dtype=float)
             if start_xy is not None
@@ -280,8 +287,20 @@ class LayeredCostmap:
         self.obstacles.observed = obs
         self.obstacles.origin = self.window_origin.copy()
         self._credible = cred
+        self._static_win = self._static_in_window()
         self._recompute_dist(None)
         return True
+
+    def _static_in_window(self) -> NDArray[np.float32]:
+        """The static layer's distance field (master grid) under the window; 0 off the map."""
+        n = self.window_cells
+        out = np.zeros((n, n), dtype=np.float32)
+        r0, c0 = (int(v) for v in self._win_rc)
+        ny, nx = self.shape
+        rs, cs = slice(max(r0, 0), min(r0 + n, ny)), slice(max(c0, 0), min(c0 + n, nx))
+        if rs.stop > rs.start and cs.stop > cs.start:
+            out[rs.start - r0 : rs.stop - r0, cs.start - c0 : cs.stop - c0] = self._static_master[rs, cs]
+        return out
 
     # --- update -----------------------------------------------------------------------------------
     def update(self, rays: FrameObstacles | None, robot_xy: ArrayLike,
@@ -343,8 +362,11 @@ class LayeredCostmap:
             return 0
         return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
 
-    def _distance(self, cred: NDArray[np.bool_]) -> NDArray[np.float32]:
-        """Capped distance field of a block of credible cells, thin cells padded (module docstring)."""
+    def _distance(
+        self, cred: NDArray[np.bool_], static: NDArray[np.float32] | None = None
+    ) -> NDArray[np.float32]:
+        """Capped distance field of a block of credible cells, thin cells padded (module docstring);
+        ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
         cfg = self.config
         cap = cfg.max_distance_m
         d = _capped_edt(cred, self.resolution, cap)
@@ -354,6 +376,8 @@ class LayeredCostmap:
         side = 2 * k + 1
         count = ndimage.uniform_filter(cred.astype(np.float32), size=side, mode="constant") * side * side
         thin = cred & (count < cfg.thin_max_cells + 0.5)
+        if cfg.thin_wall_m > 0 and static is not None:
+            thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
             # Distances to thin cells are taken up to cap + pad, so that after padding they still
             # reach the cap; then each thin cell acts as a disc of ``thin_pad_m``.
@@ -367,7 +391,7 @@ class LayeredCostmap:
         n = self.window_cells
         cfg = self.config
         if box is None:
-            self._dyn_dist = self._distance(self._credible)
+            self._dyn_dist = self._distance(self._credible, self._static_win)
             return n * n
         # A changed cell can change the thin state of cells within k, and a source's influence
         # reaches cap + pad: cells within g of the box can change, and read sources within 2g.
@@ -379,7 +403,7 @@ class LayeredCostmap:
             slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1),
             slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1),
         )
-        d = self._distance(self._credible[outer])
+        d = self._distance(self._credible[outer], self._static_win[outer])
         ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
         ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
         self._dyn_dist[inner] = d[ir, ic]

@@ -242,6 +242,9 @@ class LidarPerception(Perception):
     denoise_min_group = 2
     thin_pad_m = 0.22
     denoise_keep_logodds = 1.5
+    #: thin cells this near a static wall are the wall (CostmapConfig.thin_wall_m); 0: off
+    thin_wall_m = 0.0
+    thin_window_m = 0.35
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
     #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
     #: collisions against 3. (Round 5's sweep of keeping a lone cell, choose_lidar_costmap.py ``r5``,
@@ -285,7 +288,8 @@ class LidarPerception(Perception):
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
         """A planar scan's denoise and thin-obstacle padding (the class attributes)."""
         return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m,
-                       denoise_keep_logodds=self.denoise_keep_logodds)  # fmt: skip
+                       denoise_keep_logodds=self.denoise_keep_logodds, thin_wall_m=self.thin_wall_m,
+                       thin_window_m=self.thin_window_m)  # fmt: skip
 
 
 class BlindPerception(Perception):
