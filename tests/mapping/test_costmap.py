@@ -196,9 +196,14 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     base = CostmapConfig()
     lidar = LidarPerception(RigConfig())
     # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 1.5, and
-    # thin cells padded to 0.22 m discs for a pole's base
+    # thin cells (alone in a 0.65 m square, not by a wall) padded to 0.22 m discs for a pole's base
     assert lidar.costmap_config(base) == replace(
-        base, denoise_min_group=2, thin_pad_m=0.22, denoise_keep_logodds=1.5
+        base,
+        denoise_min_group=2,
+        thin_pad_m=0.22,
+        denoise_keep_logodds=1.5,
+        thin_wall_m=0.10,
+        thin_window_m=0.65,
     )
     lidar.denoise_min_group, lidar.thin_pad_m = 1, 0.12
     cfg = lidar.costmap_config(base)

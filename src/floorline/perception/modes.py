@@ -231,20 +231,23 @@ class LidarPerception(Perception):
     """``lidar``: each beam is a ray from the lidar; a finite return marks its end cell occupied."""
 
     name = "lidar"
-    #: The obstacle layer's denoise and thin-obstacle padding for this sensor. Chosen on 48
-    #: train-split worlds (benchmarks/choose_lidar_costmap.py ``--sweep r8``, seeds 9700–9747),
-    #: which have pedestal tables and coat stands (a pole on a flat base below the scan plane):
-    #: Nav2's denoise keeping a lone cell once its log-odds reached 1.5, thin cells padded to 0.22 m
-    #: discs: 43/48 with no collision, against 42/48 (1) keeping from 2.0, 37/48 (7) for the same
-    #: padding without the keep (round 7 as it ran: the keep level did not reach the costmap then)
-    #: and 35/48 (11) for round 5's denoise without padding. Denoise alone drops a lone pole's
-    #: cell before padding can see it; hence the keep level.
+    #: The obstacle layer's denoise and thin-obstacle padding for this sensor, chosen on train-split
+    #: worlds, which have pedestal tables and coat stands (a pole on a flat base below the scan
+    #: plane). benchmarks/choose_lidar_costmap.py ``--sweep r8`` (seeds 9700–9747): Nav2's denoise
+    #: keeping a lone cell once its log-odds reached 1.5, thin cells padded to 0.22 m discs: 43/48
+    #: with no collision, against 42/48 (1) keeping from 2.0, 37/48 (7) for the same padding
+    #: without the keep (round 7 as it ran: the keep level did not reach the costmap then) and
+    #: 35/48 (11) for round 5's denoise without padding. Denoise alone drops a lone pole's cell
+    #: before padding can see it; hence the keep level. ``--sweep r8b`` (fresh seeds 9750–9797):
+    #: not padding lone cells within 0.10 m of a static wall (sparse hits of a wall met at a grazing
+    #: angle) and counting neighbours in a 0.65 m square (a chair's other legs) reached 43/48 (4
+    #: collisions), against 39/48 (4) for r8's choice, 41/48 (3) with the wall test alone and 40/48
+    #: (6) with a 1.0 m square.
     denoise_min_group = 2
     thin_pad_m = 0.22
     denoise_keep_logodds = 1.5
-    #: thin cells this near a static wall are the wall (CostmapConfig.thin_wall_m); 0: off
-    thin_wall_m = 0.0
-    thin_window_m = 0.35
+    thin_wall_m = 0.10
+    thin_window_m = 0.65
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
     #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
     #: collisions against 3. (Round 5's sweep of keeping a lone cell, choose_lidar_costmap.py ``r5``,
