@@ -16,7 +16,7 @@ extent of the prior map):
    are dropped (Nav2's DenoiseLayer: single speckles from a mis-segmented pixel never block a door),
    unless their log-odds has reached ``denoise_keep_logodds`` (off by default, as Nav2's purely
    geometric filter; e.g. 2.5 keeps a cell seen again and again even alone: a thin post fills one
-   5 cm cell. Off in the base config; the lidar's profile keeps a lone cell from 2.0, so that the
+   5 cm cell. Off in the base config; the lidar's profile keeps a lone cell from 1.5, so that the
    padding below sees a pole).
 4. **thin-obstacle padding** (off by default; the lidar turns it on): a planar scan cuts an object
    at one height, and a credible cell with at most ``thin_max_cells`` credible cells within
