@@ -488,5 +488,5 @@ class LayeredCostmap:
     def nbytes(self) -> int:
         """Bytes held by the layers' arrays (for the memory bound)."""
         arrays = (self.static_blocked, self._static_dist, self._static_master, self.obstacles.logodds,
-                  self.obstacles.observed, self._credible, self._dyn_dist)  # fmt: skip
+                  self.obstacles.observed, self._credible, self._dyn_dist, self._static_win)  # fmt: skip
         return int(sum(a.nbytes for a in arrays))
