@@ -65,8 +65,10 @@ def test_obstacle_becomes_credible_and_clearance_is_the_distance_to_its_cell() -
     assert cm.clearance(q)[0] <= cm.static_clearance(q)[0]
 
 
-def test_incremental_distance_field_equals_a_full_recompute() -> None:
-    cm = room_costmap()
+@pytest.mark.parametrize("keep", [math.inf, 1.0])
+def test_incremental_distance_field_equals_a_full_recompute(keep: float) -> None:
+    # each frame's denoise runs only around the cells its rays touched; with a keep level too
+    cm = room_costmap(denoise_keep_logodds=keep)
     rng = np.random.default_rng(3)
     cam = np.array([4.0, 3.0])
     for k in range(25):
@@ -313,3 +315,18 @@ def test_warehouse_map_costmap_is_bounded(nav2_maps) -> None:
     cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(0.0, 0.0))
     assert cm.static_resolution == pytest.approx(0.03)  # the static layer keeps the map's own cells
     assert cm.nbytes() < 200 * 2**20
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.sampled_from([1, 3, 5, 13]), st.integers(0, 2**31 - 1))
+def test_box_count_matches_a_brute_force_count(ny, nx, side, seed) -> None:
+    from floorline.mapping.costmap import _box_count
+
+    mask = np.random.default_rng(seed).random((ny, nx)) < 0.3
+    h = side // 2
+    padded = np.pad(mask, h)
+    truth = np.array([[padded[r : r + side, c : c + side].sum() for c in range(nx)] for r in range(ny)])
+    np.testing.assert_array_equal(_box_count(mask, side), truth)
+    # a strided view (a block of the window) counts the same as its copy
+    big = np.pad(mask, ((0, 0), (0, 3)))
+    np.testing.assert_array_equal(_box_count(big[:, :nx], side), truth)

@@ -186,6 +186,16 @@ def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[n
     return np.minimum(d * np.float32(res), np.float32(cap))
 
 
+def _box_count(mask: NDArray[np.bool_], side: int) -> NDArray[np.float32]:
+    """Number of ``True`` cells in the ``side`` × ``side`` square centred on each cell (cells beyond the
+    edge count as False): OpenCV's unnormalised box filter, exact integers in float32 and about 3×
+    faster here than ``scipy.ndimage.uniform_filter`` (tested against a brute-force count)."""
+    import cv2
+
+    src = np.ascontiguousarray(mask, dtype=np.uint8)
+    return cv2.boxFilter(src, cv2.CV_32F, (side, side), normalize=False, borderType=cv2.BORDER_CONSTANT)
+
+
 @dataclass(frozen=True)
 class UpdateStats:
     """What one :meth:`LayeredCostmap.update` did: cells whose credible state changed, the
@@ -319,9 +329,41 @@ class LayeredCostmap:
             and np.max(np.abs(robot_xy - centre)) > cfg.recenter_fraction * cfg.window_m
         ):
             recentered = self._place_window(robot_xy)
-        if rays is not None:
-            self.obstacles.update(rays, weights=weights)
-        return self._refresh(recentered)
+        if rays is None:
+            return self._refresh(recentered)
+        touched = self.obstacles.update(rays, weights=weights)
+        if recentered or touched is None or cfg.denoise_min_group > 2:
+            # a moved window changes neighbourhoods at its edges, and groups of 3+ can span the
+            # window: the whole window, as before
+            return self._refresh(recentered)
+        return self._refresh_box(touched)
+
+    def _refresh_box(self, touched: tuple[int, int, int, int]) -> UpdateStats:
+        """:meth:`_refresh` for a frame whose rays stayed in ``touched`` (window rows/cols, inclusive).
+
+        Only cells whose log-odds changed, and their 8-neighbours (denoise looks one cell around), can
+        change their denoised state; their counts read one cell further. So a pass over that box equals
+        a pass over the whole window (tested after every frame)."""
+        n = self.window_cells
+        r0, r1, c0, c1 = touched
+        inner = (slice(max(r0 - 1, 0), min(r1 + 1, n - 1) + 1), slice(max(c0 - 1, 0), min(c1 + 1, n - 1) + 1))
+        outer = (slice(max(r0 - 2, 0), min(r1 + 2, n - 1) + 1), slice(max(c0 - 2, 0), min(c1 + 2, n - 1) + 1))
+        lo = self.obstacles.logodds[outer]
+        cred = self._denoise(lo > self.obstacles.config.l_threshold, lo)
+        ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
+        ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
+        new = cred[ir, ic]
+        changed = new != self._credible[inner]
+        n_changed = int(changed.sum())
+        if n_changed == 0:
+            return UpdateStats(0, 0, False)
+        self._credible[inner] = new
+        rows, cols = np.nonzero(changed)
+        rows, cols = rows + inner[0].start, cols + inner[1].start
+        recomputed = self._recompute_dist(
+            (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
+        )
+        return UpdateStats(n_changed, recomputed, False)
 
     def _refresh(self, recentered: bool = False) -> UpdateStats:
         raw = self.obstacles.credible_mask()
@@ -347,7 +389,7 @@ class LayeredCostmap:
         strong = cred & (logodds >= self.config.denoise_keep_logodds) if logodds is not None else False
         if k == 2:
             # An isolated cell has no credible 8-neighbour: a 3×3 box count of 1 is the cell itself.
-            count = ndimage.uniform_filter(cred.astype(np.float32), size=3, mode="constant") * 9.0
+            count = _box_count(cred, 3)
             return (cred & (count > 1.5)) | strong
         labels, n = ndimage.label(cred, structure=np.ones((3, 3), dtype=bool))
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
@@ -374,7 +416,7 @@ class LayeredCostmap:
         if k == 0 or not cred.any():
             return d
         side = 2 * k + 1
-        count = ndimage.uniform_filter(cred.astype(np.float32), size=side, mode="constant") * side * side
+        count = _box_count(cred, side)
         thin = cred & (count < cfg.thin_max_cells + 0.5)
         if cfg.thin_wall_m > 0 and static is not None:
             thin &= static >= np.float32(cfg.thin_wall_m)
