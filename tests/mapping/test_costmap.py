@@ -134,7 +134,7 @@ def test_thin_returns_are_padded_and_walls_are_not() -> None:
 
 def test_sparse_hits_on_a_known_wall_are_not_padded_but_a_pole_beside_it_is() -> None:
     # A wall met at a grazing angle returns lone hits 0.3 m apart: each alone in its square, so
-    # "thin". With thin_wall_m they are the static wall the scan sees; a pole 0.4 m off it stays thin.
+    # "thin". With thin_wall_m they are the static wall the scan sees; a pole 0.48 m off it stays thin.
     cam = np.array([5.0, 3.5])
     wall_hits = np.column_stack([np.linspace(3.51, 6.51, 11), np.full(11, 5.99)])  # the room's top wall
     pole = np.array([[5.36, 5.51]])  # between two wall hits' columns, 0.48 m below them
