@@ -336,19 +336,23 @@ class LayeredCostmap:
             # a moved window changes neighbourhoods at its edges, and groups of 3+ can span the
             # window: the whole window, as before
             return self._refresh(recentered)
-        return self._refresh_box(touched)
+        return self._refresh(touched=touched)
 
-    def _refresh_box(self, touched: tuple[int, int, int, int]) -> UpdateStats:
-        """:meth:`_refresh` for a frame whose rays stayed in ``touched`` (window rows/cols, inclusive).
+    def _refresh(
+        self, recentered: bool = False, touched: tuple[int, int, int, int] | None = None
+    ) -> UpdateStats:
+        """Denoise the credible cells again and update the distance field where they changed.
 
-        Only cells whose log-odds changed, and their 8-neighbours (denoise looks one cell around), can
-        change their denoised state; their counts read one cell further. So a pass over that box equals
-        a pass over the whole window (tested after every frame)."""
+        ``touched`` (window rows/cols, inclusive): the box a frame's rays stayed in; None: the whole
+        window. Only cells whose log-odds changed, and their 8-neighbours (denoise looks one cell
+        around), can change their denoised state; their counts read one cell further. So a pass over
+        that box equals a pass over the whole window (tested after every frame)."""
         n = self.window_cells
-        r0, r1, c0, c1 = touched
+        r0, r1, c0, c1 = touched if touched is not None else (0, n - 1, 0, n - 1)
         inner = (slice(max(r0 - 1, 0), min(r1 + 1, n - 1) + 1), slice(max(c0 - 1, 0), min(c1 + 1, n - 1) + 1))
         outer = (slice(max(r0 - 2, 0), min(r1 + 2, n - 1) + 1), slice(max(c0 - 2, 0), min(c1 + 2, n - 1) + 1))
         lo = self.obstacles.logodds[outer]
+        # the log-odds go in too: without them denoise cannot keep a lone cell seen again and again
         cred = self._denoise(lo > self.obstacles.config.l_threshold, lo)
         ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
         ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
@@ -356,25 +360,10 @@ class LayeredCostmap:
         changed = new != self._credible[inner]
         n_changed = int(changed.sum())
         if n_changed == 0:
-            return UpdateStats(0, 0, False)
+            return UpdateStats(0, 0, recentered)
         self._credible[inner] = new
         rows, cols = np.nonzero(changed)
         rows, cols = rows + inner[0].start, cols + inner[1].start
-        recomputed = self._recompute_dist(
-            (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
-        )
-        return UpdateStats(n_changed, recomputed, False)
-
-    def _refresh(self, recentered: bool = False) -> UpdateStats:
-        raw = self.obstacles.credible_mask()
-        # the log-odds go in too: without them denoise cannot keep a lone cell seen again and again
-        cred = self._denoise(raw, self.obstacles.logodds)
-        changed = cred != self._credible
-        n_changed = int(changed.sum())
-        if n_changed == 0:
-            return UpdateStats(0, 0, recentered)
-        self._credible = cred
-        rows, cols = np.nonzero(changed)
         recomputed = self._recompute_dist(
             (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
         )
