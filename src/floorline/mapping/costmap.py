@@ -393,9 +393,7 @@ class LayeredCostmap:
             return 0
         return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
 
-    def _distance(
-        self, cred: NDArray[np.bool_], static: NDArray[np.float32] | None = None
-    ) -> NDArray[np.float32]:
+    def _distance(self, cred: NDArray[np.bool_], static: NDArray[np.float32]) -> NDArray[np.float32]:
         """Capped distance field of a block of credible cells, thin cells padded (module docstring);
         ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
         cfg = self.config
@@ -407,7 +405,7 @@ class LayeredCostmap:
         side = 2 * k + 1
         count = _box_count(cred, side)
         thin = cred & (count < cfg.thin_max_cells + 0.5)
-        if cfg.thin_wall_m > 0 and static is not None:
+        if cfg.thin_wall_m > 0:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
             # Distances to thin cells are taken up to cap + pad, so that after padding they still
