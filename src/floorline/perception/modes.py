@@ -82,6 +82,14 @@ class Perception(abc.ABC):
     #: The camera modes keep 0: on 24 train-split worlds ``model`` reached 13 arrivals without a floor
     #: and 14 with 0.1 m/s, with one collision more, inside the run-to-run spread (BENCHMARKS.md).
     regulated_min_speed_mps = 0.0
+    #: The obstacle layer's denoise and thin-obstacle padding for this sensor (``CostmapConfig``'s
+    #: fields of the same names); None keeps the base costmap's value. Nav2 configures its obstacle
+    #: layers per observation source the same way.
+    denoise_min_group: int | None = None
+    thin_pad_m: float | None = None
+    denoise_keep_logodds: float | None = None
+    thin_wall_m: float | None = None
+    thin_window_m: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -96,9 +104,11 @@ class Perception(abc.ABC):
         """One perception cycle from ``source`` with the robot believed at ``pose`` (x, y, yaw)."""
 
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
-        """The costmap settings this sensor needs, from ``base`` (as Nav2 configures its obstacle
-        layers per observation source). Camera modes keep ``base``."""
-        return base
+        """The costmap settings this sensor needs: ``base`` with this sensor's obstacle-layer
+        attributes (those that are not None)."""
+        names = ("denoise_min_group", "thin_pad_m", "denoise_keep_logodds", "thin_wall_m", "thin_window_m")
+        given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+        return replace(base, **given) if given else base
 
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
@@ -287,12 +297,6 @@ class LidarPerception(Perception):
             max_range_m=self.max_range_m,
         )
         return Observation(rays, ms=(time.perf_counter() - t0) * 1e3, note=note)
-
-    def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
-        """A planar scan's denoise and thin-obstacle padding (the class attributes)."""
-        return replace(base, denoise_min_group=self.denoise_min_group, thin_pad_m=self.thin_pad_m,
-                       denoise_keep_logodds=self.denoise_keep_logodds, thin_wall_m=self.thin_wall_m,
-                       thin_window_m=self.thin_window_m)  # fmt: skip
 
 
 class BlindPerception(Perception):

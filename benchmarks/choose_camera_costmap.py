@@ -1,0 +1,83 @@
+"""Choose the camera's obstacle-layer settings on TRAIN-split worlds (``model`` mode, the bundled
+model): Nav2's denoise, the log-odds at which denoise keeps a lone cell
+(``CostmapConfig.denoise_keep_logodds``) and the thin-obstacle padding (``thin_pad_m``, with the
+lidar's wall test and neighbour square).
+
+Until round 9 the camera kept the base costmap: denoise drops every lone 5 cm cell, however often it
+is seen, so a pole the network does see (a coat stand, a chair's leg) never reaches the map. The
+lidar's round-8 settings keep such a cell once its log-odds reaches 1.5 and pad it; a camera's
+speckle is more frequent than a lidar's, so a higher keep level is swept too. No test-split world
+takes part.
+
+    python benchmarks/choose_camera_costmap.py --sweep r9 --worlds 32 --seed 9900 --max-time 120 --workers 2 \\
+        --out benchmarks/results/camera-r9-choice.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from _pool import best_key, run_jobs, tally, write_json
+
+STYLES = ("office", "home", "corridor", "field")
+INF = float("inf")
+#: (label, {Perception obstacle-layer attribute: value}) per sweep (``--sweep``); an empty dict keeps
+#: the base costmap (the camera's setting until round 9)
+SWEEPS = {
+    "r9": (("denoise, no keep, no pad (round 8)", {}),
+           ("keep >= 1.5", {"denoise_keep_logodds": 1.5}),
+           ("keep >= 3.0", {"denoise_keep_logodds": 3.0}),
+           ("keep >= 1.5, pad 0.22 (the lidar's)",
+            {"denoise_keep_logodds": 1.5, "thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65}),
+           ("keep >= 3.0, pad 0.22",
+            {"denoise_keep_logodds": 3.0, "thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65})),
+}  # fmt: skip
+
+
+def run_one(args: tuple[str, int, str, dict, float, str]) -> dict:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from floorline.navigation.episode import run_world
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    style, seed, label, attrs, max_time, model = args
+    world = generate_world(style, seed, "train")
+    rig = RigConfig()
+    perception = make_perception("model", rig, model=model, threads=1)
+    for name, value in attrs.items():
+        setattr(perception, name, value)
+    res = run_world(world, rig, "model", max_time_s=max_time, seed=seed, perception=perception)
+    return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
+            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
+            "collided_with": res.collided_with, "min_clearance_m": res.min_clearance_m}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--worlds", type=int, default=32)
+    ap.add_argument("--seed", type=int, default=9900)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-time", type=float, default=120.0)
+    ap.add_argument("--model", default="default", help="model spec (default: the bundled model)")
+    ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r9")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    variants = SWEEPS[a.sweep]
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, label, attrs, a.max_time, a.model)
+            for i in range(a.worlds) for label, attrs in variants]  # fmt: skip
+    rows = run_jobs(run_one, jobs, a.workers)
+    table = {label: tally([r for r in rows if r["variant"] == label]) for label, _ in variants}
+    best = best_key(table)
+    out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "model": a.model,
+           "per_variant": table, "chosen": best,
+           "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
+    print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
+    write_json(a.out, out)
+
+
+if __name__ == "__main__":
+    main()
