@@ -10,7 +10,10 @@ speckle is more frequent than a lidar's, so a higher keep level is swept too. No
 takes part.
 
     python benchmarks/choose_camera_costmap.py --sweep r9 --worlds 32 --seed 9900 --max-time 120 --workers 2 \\
-        --out benchmarks/results/camera-r9-choice.json
+        --previous-model data/r9/previous.onnx --out benchmarks/results/camera-r9-choice.json
+
+The "previous" row drives round 8's bundled model (``git show 78e2a81:src/floorline/assets/default_model.onnx``)
+on the same worlds, so the retrained model is compared in closed loop on train-split worlds too.
 """
 
 from __future__ import annotations
@@ -24,16 +27,16 @@ from _pool import best_key, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
-#: (label, {Perception obstacle-layer attribute: value}) per sweep (``--sweep``); an empty dict keeps
-#: the base costmap (the camera's setting until round 9)
+PAD = {"thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65}  # the lidar's padding (round 8)
+#: (label, {Perception obstacle-layer attribute: value}, model) per sweep (``--sweep``); an empty dict
+#: keeps the base costmap (the camera's setting until round 9); model None is ``--model``, "previous"
+#: is ``--previous-model``
 SWEEPS = {
-    "r9": (("denoise, no keep, no pad (round 8)", {}),
-           ("keep >= 1.5", {"denoise_keep_logodds": 1.5}),
-           ("keep >= 3.0", {"denoise_keep_logodds": 3.0}),
-           ("keep >= 1.5, pad 0.22 (the lidar's)",
-            {"denoise_keep_logodds": 1.5, "thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65}),
-           ("keep >= 3.0, pad 0.22",
-            {"denoise_keep_logodds": 3.0, "thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65})),
+    "r9": (("previous model, round 8 costmap", {}, "previous"),
+           ("round 8 costmap", {}, None),
+           ("keep >= 1.5", {"denoise_keep_logodds": 1.5}, None),
+           ("keep >= 1.5, pad 0.22 (the lidar's)", {"denoise_keep_logodds": 1.5, **PAD}, None),
+           ("keep >= 3.0, pad 0.22", {"denoise_keep_logodds": 3.0, **PAD}, None)),
 }  # fmt: skip
 
 
@@ -63,16 +66,21 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-time", type=float, default=120.0)
     ap.add_argument("--model", default="default", help="model spec (default: the bundled model)")
+    ap.add_argument("--previous-model", default=None, help='the model the "previous" rows drive')
     ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r9")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
     variants = SWEEPS[a.sweep]
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, label, attrs, a.max_time, a.model)
-            for i in range(a.worlds) for label, attrs in variants]  # fmt: skip
+    if a.previous_model is None and any(v[2] == "previous" for v in variants):
+        ap.error(f"--sweep {a.sweep} has rows for --previous-model")
+    models = {None: a.model, "previous": a.previous_model}
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, label, attrs, a.max_time, models[model])
+            for i in range(a.worlds) for label, attrs, model in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
-    table = {label: tally([r for r in rows if r["variant"] == label]) for label, _ in variants}
+    table = {v[0]: tally([r for r in rows if r["variant"] == v[0]]) for v in variants}
     best = best_key(table)
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "model": a.model,
+           "previous_model": a.previous_model,
            "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))

@@ -186,3 +186,31 @@ def test_each_sensor_sets_its_speed_floor_unless_the_caller_does() -> None:
     assert floor(PhantomPerception(RIG, 4.0, 0.1, 3.9)) == 0.0  # the base class: no floor
     mine = StackConfig(controller=LQRConfig(limits=SpeedLimits(regulated_min_speed_mps=0.05)))
     assert floor(LidarPerception(RIG), stack=mine) == 0.05
+
+
+def test_inside_the_stop_distance_the_robot_drives_out_along_a_path_that_leads_away() -> None:
+    from floorline.control.path import TrackPath
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.navigation.stack import NavigationStack
+
+    w = box_world("room", 8, 4, [4, 2, 0], [7, 2])
+    stack = NavigationStack(PriorMap.from_world(w), w.start, w.goal, RIG)
+    stop = stack.controller.config.limits.stop_clearance_m
+    # the south wall's surface is at y = 0.05 (in 5 cm static cells): at y = 0.22 the robot is inside
+    # the stop distance
+    pose = np.array([4.0, 0.22, 0.0])
+    assert float(stack.costmap.clearance(pose[None, :2])[0]) <= stop
+
+    def command(heading: float):
+        s = np.linspace(0.0, 2.0, 41)
+        x, y = pose[0] + s * math.cos(heading), pose[1] + s * math.sin(heading)
+        stack._track = TrackPath(x, y, np.full_like(s, heading), np.zeros_like(s), s)
+        return stack.control(np.array([pose[0], pose[1], heading]), 0.0)
+
+    assert command(math.radians(35)).v > 0  # away from the wall: the clearance ahead rules
+    assert command(0.0).v == 0.0  # along it, no farther from it: the stop holds
+    assert command(math.radians(-35)).v == 0.0  # towards it
+    # outside the stop distance nothing changes: the robot's own clearance rules
+    pose = np.array([4.0, 0.5, 0.0])
+    assert command(0.0).v > 0
+

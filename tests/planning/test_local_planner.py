@@ -11,6 +11,7 @@ from floorline.planning.frenet import frenet_to_cartesian
 from floorline.planning.local_planner import LocalPlanner, LocalPlannerConfig
 from floorline.planning.piecewise_jerk import QPResult
 from floorline.planning.reference_line import ReferenceLine
+from floorline.planning.rough_path import PointClearance
 
 
 def curved_line(seed: int) -> ReferenceLine:
@@ -212,3 +213,28 @@ def test_path_is_cut_at_the_goal():
     plan = LocalPlanner(ref).plan(start_pose(ref), wall)
     assert plan.status == "ok"
     assert plan.s[-1] <= ref.length + 1e-9
+
+
+@pytest.mark.parametrize("start_clear", [0.15, 0.05])
+def test_a_robot_closer_than_its_radius_gets_a_plan_out_not_a_stop(start_clear: float) -> None:
+    # Cells seen beside the robot after it came there: a short wall of points start_clear to its
+    # right, ending 0.3 m ahead; the lane beyond is free. The robot's own position is closer than
+    # the radius, so a test of "radius everywhere" rejects every plan, however it leaves.
+    ref = ReferenceLine.from_waypoints(np.column_stack([np.linspace(0.0, 12.0, 13), np.zeros(13)]))
+    cfg = LocalPlannerConfig(radius=0.2, buffer=0.1)
+    wall = np.column_stack([np.arange(-1.0, 0.3, 0.02), np.full(65, -start_clear)])
+    planner = LocalPlanner(ref, cfg)
+    plan = planner.plan(start_pose(ref), wall)
+    # a plan to drive (the QP's, or the rough path when the QP's comfort limits admit none), not a stop
+    assert plan.status in ("ok", "stitched", "fallback_rough"), plan.message
+    assert len(plan.xy) > 2
+    xy = densify(plan.xy)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    d = np.min(np.linalg.norm(xy[:, None, :] - wall[None, :, :], axis=2), axis=1)
+    # never closer than it started, and the radius beyond the escape stretch
+    assert np.all(d >= start_clear - 2e-3)
+    assert np.all(d[s > cfg.escape_m] >= cfg.radius)
+    # a path that gets closer than it starts is still refused
+    c_start = float(np.min(np.hypot(*(wall - [0.0, 0.0]).T)))
+    closer = np.full(len(plan.s), -0.5 * start_clear)
+    assert not planner._path_clear(plan.s, closer, PointClearance(wall), c_start)[0]

@@ -63,6 +63,8 @@ class StackConfig:
         lookahead_m: the reference is "blocked" when a lethal cell lies on it within this (m).
         preferred_buffer_m: clearance the local plan keeps beyond the robot radius where there is
             room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
+        escape_ahead_m: the stretch of the tracked path (m) whose clearance the speed regulation may
+            use instead of the robot's own, when that stretch leads away (``_regulation_clearance``).
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
@@ -75,6 +77,7 @@ class StackConfig:
     replan_period_s: float = 1.0
     lookahead_m: float = 4.0
     preferred_buffer_m: float = 0.2
+    escape_ahead_m: float = 0.3
     costmap: CostmapConfig | None = None
     replanner: CostmapPlannerConfig = field(default_factory=CostmapPlannerConfig)
     progress: ProgressConfig = field(default_factory=ProgressConfig)
@@ -383,10 +386,31 @@ class NavigationStack:
             self._speed = 0.0
             return Command(0.0, 0.0 if abs(self._heading_err) < 0.05 else w)
         dist_goal = float(np.hypot(*(pose[:2] - self.goal)))
-        clear = float(self.costmap.clearance(pose[:2])[0])
+        clear = self._regulation_clearance(pose, self._track)
         v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
         self._speed = v
         return Command(float(v), float(w))
+
+    def _regulation_clearance(self, pose: NDArray[np.float64], track: TrackPath) -> float:
+        """The clearance (m) the controller's speed regulation sees: the robot's own; inside the
+        regulation's stop distance, the least clearance over the tracked path's next
+        ``escape_ahead_m`` when that is larger.
+
+        The regulation stops the robot at ``stop_clearance_m``. Cells seen beside a robot after it
+        came there can put it inside that distance; on its own clearance it would then stand for
+        good beside a plan the local planner has checked, and every recovery would end there again
+        (a train-split corridor, corridor-train-9752, stood 70 s so). A path that gets no closer over
+        the next stretch is the way out, and is driven at the speed its clearance there allows.
+        Outside the stop distance the robot's own clearance rules, as before."""
+        now = float(self.costmap.clearance(pose[:2])[0])
+        if now > self.controller.config.limits.stop_clearance_m:
+            return now
+        xy = np.column_stack([track.x, track.y])
+        i = int(np.argmin(np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1])))
+        ahead = (track.s > track.s[i]) & (track.s <= track.s[i] + self.config.escape_ahead_m)
+        if not ahead.any():
+            return now
+        return max(now, float(np.min(self.costmap.clearance(xy[ahead]))))
 
     def _reference_heading_error(self, pose: NDArray[np.float64]) -> float:
         """Robot yaw minus the reference line's heading at the robot's station (rad, wrapped)."""

@@ -76,7 +76,9 @@ class LocalPlannerConfig:
     cycle's time). ``rough_fallback``: when neither QP solves, drive the DP rough path itself (lightly
     smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
     limits of the QP may admit no path while the DP has found one a differential drive can follow
-    slowly (status ``fallback_rough``).
+    slowly (status ``fallback_rough``). ``escape_m`` [m]: a robot closer than ``radius`` to an
+    obstacle (cells seen beside it after it came there) may keep its own clearance, no less, over
+    this much of a plan's start; beyond it every plan keeps ``radius`` (see ``_path_clear``).
     """
 
     horizon: float = 10.0
@@ -105,6 +107,7 @@ class LocalPlannerConfig:
     goal_pin_min_m: float = 1.0
     qp_max_iter: int = 250
     rough_fallback: bool = True
+    escape_m: float = 0.5
 
     @property
     def stations(self) -> int:
@@ -222,10 +225,12 @@ class LocalPlanner:
             message=message,
         )
 
-    def _min_clearance(self, s: np.ndarray, l: np.ndarray, tree: ClearanceField | None) -> float:
-        """Smallest world-frame distance from the path (densified in s) to an obstacle [m]."""
+    def _clearances(
+        self, s: np.ndarray, l: np.ndarray, tree: ClearanceField | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame distance to an obstacle [m] along the path densified in s, and its stations."""
         if tree is None or len(s) < 1:
-            return float("inf")
+            return np.full(1, np.inf), np.asarray(s[:1], dtype=float)
         k = max(1, self.config.collision_substeps)
         if len(s) > 1:
             u = np.linspace(0.0, len(s) - 1, (len(s) - 1) * k + 1)
@@ -233,17 +238,36 @@ class LocalPlanner:
             ll = np.interp(u, np.arange(len(s)), l)
         else:
             ss, ll = s, l
-        d = tree.clearance(frenet_to_cartesian(self.ref, ss, ll))
-        return float(np.min(d))
+        return tree.clearance(frenet_to_cartesian(self.ref, ss, ll)), ss
 
-    def _previous_still_free(self, s_robot: float, tree: ClearanceField | None) -> bool:
+    def _path_clear(
+        self, s: np.ndarray, l: np.ndarray, tree: ClearanceField | None, start_clearance: float
+    ) -> tuple[bool, float]:
+        """Is the path clear of obstacles, and its smallest clearance [m]?
+
+        Clear means at least ``radius`` from every obstacle, except that a robot already closer than
+        ``radius`` (``start_clearance``, its own clearance now: cells seen beside it after it came
+        there) may stay as close as it is over the first ``escape_m`` of the path, but no closer.
+        Without that exception the robot's own position fails the test, no plan is ever accepted,
+        and the robot stands still beside the cell that put it there."""
+        c = self.config
+        d, ss = self._clearances(s, l, tree)
+        need = np.full(d.shape, c.radius)
+        if start_clearance < c.radius and len(ss):
+            # 1 mm of slack: the start's own sample, evaluated again, may differ in the last bits
+            need[ss - ss[0] <= c.escape_m] = start_clearance - 1e-3
+        return bool(np.all(d >= need)), float(np.min(d))
+
+    def _previous_still_free(
+        self, s_robot: float, tree: ClearanceField | None, start_clearance: float
+    ) -> bool:
         p = self.previous
         if p is None or len(p.s) < 2:
             return False
         ahead = p.s >= s_robot - self.config.ds
         if ahead.sum() < 2:
             return False
-        return self._min_clearance(p.s[ahead], p.l[ahead], tree) >= self.config.radius
+        return self._path_clear(p.s[ahead], p.l[ahead], tree, start_clearance)[0]
 
     def _dynamic_w_l(self, l_robot: float, clearance_ref: float) -> float:
         c = self.config
@@ -290,9 +314,10 @@ class LocalPlanner:
         else:
             try:
                 pts = np.asarray(obstacle_points_xy if obstacle_points_xy is not None else [], dtype=float)
-                pts = pts.reshape(-1, 2) if pts.size else np.empty((0, 2))
-                if pts.ndim != 2 or pts.shape[1] != 2:
+                # the shape is checked before any reshape: (4, 3) must not pass as six points
+                if pts.size and (pts.ndim != 2 or pts.shape[1] != 2):
                     raise ValueError(pts.shape)
+                pts = pts if pts.size else np.empty((0, 2))
             except (ValueError, TypeError) as exc:
                 return self._stop(pose[:2], t0, {}, f"obstacle points are not (N, 2): {exc}")
             tree = PointClearance(pts) if len(pts) else None
@@ -308,6 +333,8 @@ class LocalPlanner:
         s0 = s_r + max(float(v), 0.0) * c.latency_s if np.isfinite(v) else s_r
 
         init = (l_r, dl_r, 0.0)
+        # the robot's own clearance now [m] (see _path_clear)
+        c_robot = float(np.min(tree.clearance(pose[None, :2]))) if tree is not None else float("inf")
         status_ok = "ok"
         if self._prev_solution is not None:
             ps, pl, pdl, pddl = self._prev_solution
@@ -366,8 +393,8 @@ class LocalPlanner:
         keep[: min(2, self.n)] = True
         message = ""
         if solved:
-            clear = self._min_clearance(stations[keep], res.l[keep], tree)
-            if clear < c.radius:
+            ok, clear = self._path_clear(stations[keep], res.l[keep], tree, c_robot)
+            if not ok:
                 solved = False
                 message = f"QP path within {clear:.3f} m of an obstacle point (radius {c.radius} m)"
         else:
@@ -402,7 +429,7 @@ class LocalPlanner:
         if blocked:
             return self._stop(pose[:2], t0, timings, "no feasible rough path; " + message,
                               rough_t, bounds_t, status="blocked", iters=res.iterations)  # fmt: skip
-        if self._previous_still_free(s_r, tree):
+        if self._previous_still_free(s_r, tree, c_robot):
             p = self.previous
             timings["total"] = 1e3 * (time.perf_counter() - t0)
             # the previous path, with this cycle's search results and timings
@@ -419,7 +446,7 @@ class LocalPlanner:
             )
         if c.rough_fallback:
             fb = self._rough_plan(stations, rough.l, keep, tree, rough_t, bounds_t, timings, t0, res.iterations, w_l,
-                                  message)  # fmt: skip
+                                  message, c_robot)  # fmt: skip
             if fb is not None:
                 return fb
         self.previous = None
@@ -428,18 +455,17 @@ class LocalPlanner:
 
     def _rough_plan(self, stations: np.ndarray, rough_l: np.ndarray, keep: np.ndarray, tree: ClearanceField | None,
                     rough_t, bounds_t, timings: dict[str, float], t0: float, iters: int, w_l: float,
-                    message: str) -> LocalPlan | None:  # fmt: skip
+                    message: str, start_clearance: float) -> LocalPlan | None:  # fmt: skip
         """The DP path as the plan: l smoothed by a 3-tap mean where that stays clear, l′ and l″ by
-        finite differences; None when even that comes within ``radius`` of an obstacle."""
-        c = self.config
+        finite differences; None when even that is not clear (``_path_clear``)."""
         s_k, l_k = stations[keep], rough_l[keep].astype(float)
         if len(s_k) < 3:
             return None
         sm = l_k.copy()
         sm[1:-1] = (l_k[:-2] + l_k[1:-1] + l_k[2:]) / 3.0
         sm[0] = l_k[0]
-        l_use = sm if self._min_clearance(s_k, sm, tree) >= c.radius else l_k
-        if self._min_clearance(s_k, l_use, tree) < c.radius:
+        l_use = sm if self._path_clear(s_k, sm, tree, start_clearance)[0] else l_k
+        if not self._path_clear(s_k, l_use, tree, start_clearance)[0]:
             return None
         dl = np.gradient(l_use, s_k)
         ddl = np.gradient(dl, s_k)
