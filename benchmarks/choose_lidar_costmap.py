@@ -21,6 +21,8 @@ base below the scan plane; the test split's floor lamps are built the same way).
         --out benchmarks/results/lidar-r8-choice.json
     python benchmarks/choose_lidar_costmap.py --sweep r8b --worlds 48 --seed 9750 --max-time 120 --workers 2 \
         --out benchmarks/results/lidar-r8b-choice.json
+    python benchmarks/choose_lidar_costmap.py --sweep r9 --worlds 48 --seed 9750 --max-time 120 --workers 1 \
+        --out benchmarks/results/lidar-r9-check.json
 
 Until round 8 the costmap never passed its log-odds to denoise, so every "keep >= L" variant of
 r5 and r6 ran as plain denoise: those rows measured the same setting twice (spread, not an effect).
@@ -73,6 +75,9 @@ SWEEPS = {
             ("r8, within 0.15 m of a wall not thin", 2, 0.22, 1.5, {"thin_wall_m": 0.15}),
             ("r8, wall 0.10 m, square 0.65 m", 2, 0.22, 1.5, {"thin_wall_m": 0.10, "thin_window_m": 0.65}),
             ("r8, wall 0.10 m, square 1.0 m", 2, 0.22, 1.5, {"thin_wall_m": 0.10, "thin_window_m": 1.0})),
+    # round 9: the chosen setting again on r8b's worlds, after the stop-distance fix (a robot inside
+    # the controller's stop distance stood for good: corridor-train-9752)
+    "r9": (("r8b's choice, round 9 code", 2, 0.22, 1.5, {"thin_wall_m": 0.10, "thin_window_m": 0.65}),),
 }  # fmt: skip
 
 
