@@ -9,11 +9,11 @@ lidar's round-8 settings keep such a cell once its log-odds reaches 1.5 and pad 
 speckle is more frequent than a lidar's, so a higher keep level is swept too. No test-split world
 takes part.
 
-    python benchmarks/choose_camera_costmap.py --sweep r9 --worlds 32 --seed 9900 --max-time 120 --workers 2 \\
-        --previous-model data/r9/previous.onnx --out benchmarks/results/camera-r9-choice.json
+    python benchmarks/choose_camera_costmap.py --sweep r9 --worlds 24 --seed 9900 --max-time 120 --workers 2 \\
+        --out benchmarks/results/camera-r9-choice.json
 
-The "previous" row drives round 8's bundled model (``git show 78e2a81:src/floorline/assets/default_model.onnx``)
-on the same worlds, so the retrained model is compared in closed loop on train-split worlds too.
+A row whose model is "previous" drives ``--previous-model`` instead of ``--model``, to compare two
+models in closed loop on the same train-split worlds.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ PAD = {"thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65}  # the li
 #: keeps the base costmap (the camera's setting until round 9); model None is ``--model``, "previous"
 #: is ``--previous-model``
 SWEEPS = {
-    "r9": (("previous model, round 8 costmap", {}, "previous"),
-           ("round 8 costmap", {}, None),
-           ("keep >= 1.5", {"denoise_keep_logodds": 1.5}, None),
+    # round 9: the retrained model did not beat the bundled one on held-out weak labels (0.9699
+    # against 0.9706), so the bundled model drives every row
+    "r9": (("round 8 costmap (denoise, no keep, no pad)", {}, None),
            ("keep >= 1.5, pad 0.22 (the lidar's)", {"denoise_keep_logodds": 1.5, **PAD}, None),
            ("keep >= 3.0, pad 0.22", {"denoise_keep_logodds": 3.0, **PAD}, None)),
 }  # fmt: skip
@@ -61,7 +61,7 @@ def run_one(args: tuple[str, int, str, dict, float, str]) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--worlds", type=int, default=32)
+    ap.add_argument("--worlds", type=int, default=24)
     ap.add_argument("--seed", type=int, default=9900)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-time", type=float, default=120.0)
