@@ -154,6 +154,16 @@ class SegmenterPerception(Perception):
     uses_camera = True
     #: P(drivable) at and above which a pixel is floor (0.5: the network's own argmax).
     floor_threshold = 0.5
+    #: The camera's obstacle layer, chosen on 24 train-split worlds with the bundled model
+    #: (benchmarks/choose_camera_costmap.py ``--sweep r9``, seeds 9900–9923): keeping a lone cell once
+    #: its log-odds reaches 3.0 and padding thin cells to 0.22 m discs (the lidar's wall test and
+    #: square) reached 10/24 with 12 collisions, keeping from 1.5 10/24 with 14, and round 8's plain
+    #: denoise 6/24 with 18 (chairs 6 against 2: denoise had dropped the legs the network saw). The
+    #: ``classic`` segmenter takes the same setting without a sweep of its own.
+    denoise_keep_logodds = 3.0
+    thin_pad_m = 0.22
+    thin_wall_m = 0.10
+    thin_window_m = 0.65
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
