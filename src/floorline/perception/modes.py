@@ -158,8 +158,8 @@ class SegmenterPerception(Perception):
     #: (benchmarks/choose_camera_costmap.py ``--sweep r9``, seeds 9900–9923): keeping a lone cell once
     #: its log-odds reaches 3.0 and padding thin cells to 0.22 m discs (the lidar's wall test and
     #: square) reached 10/24 with 12 collisions, keeping from 1.5 10/24 with 14, and round 8's plain
-    #: denoise 6/24 with 18 (chairs 6 against 2: denoise had dropped the legs the network saw). The
-    #: ``classic`` segmenter takes the same setting without a sweep of its own.
+    #: denoise 6/24 with 18 (chair collisions 6 against 2; likely the legs the network saw, which
+    #: denoise had dropped). The ``classic`` segmenter takes the same setting without a sweep.
     denoise_keep_logodds = 3.0
     thin_pad_m = 0.22
     thin_wall_m = 0.10
