@@ -213,4 +213,3 @@ def test_inside_the_stop_distance_the_robot_drives_out_along_a_path_that_leads_a
     # outside the stop distance nothing changes: the robot's own clearance rules
     pose = np.array([4.0, 0.5, 0.0])
     assert command(0.0).v > 0
-
