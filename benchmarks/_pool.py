@@ -32,6 +32,13 @@ def write_json(path: Path | None, obj: Any) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1))
 
 
+def episode_row(world_name: str, variant: str, res: Any) -> dict:
+    """One sweep episode as a JSON row: the world, the variant and the ``EpisodeResult``'s outcome."""
+    return {"world": world_name, "variant": variant, "success": res.success, "collision": res.collision,
+            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
+            "collided_with": res.collided_with, "min_clearance_m": res.min_clearance_m}  # fmt: skip
+
+
 def tally(rows: list[dict]) -> dict:
     """One candidate's episodes: arrivals, collisions, mean SPL (3 decimals), failure causes and the
     kinds collided with (``collided_with`` without its index)."""

@@ -23,7 +23,7 @@ import json
 import os
 from pathlib import Path
 
-from _pool import best_key, run_jobs, tally, write_json
+from _pool import best_key, episode_row, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
@@ -54,9 +54,7 @@ def run_one(args: tuple[str, int, str, dict, float, str]) -> dict:
     for name, value in attrs.items():
         setattr(perception, name, value)
     res = run_world(world, rig, "model", max_time_s=max_time, seed=seed, perception=perception)
-    return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
-            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
-            "collided_with": res.collided_with, "min_clearance_m": res.min_clearance_m}  # fmt: skip
+    return episode_row(world.name, label, res)
 
 
 def main() -> None:

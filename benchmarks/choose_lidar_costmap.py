@@ -35,7 +35,7 @@ import json
 import os
 from pathlib import Path
 
-from _pool import best_key, run_jobs, tally, write_json
+from _pool import best_key, episode_row, run_jobs, tally, write_json
 
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
@@ -98,9 +98,7 @@ def run_one(args: tuple[str, int, str, int, float, float, dict, float]) -> dict:
     perception.thin_pad_m = pad
     perception.denoise_keep_logodds = keep
     res = run_world(world, rig, "lidar", max_time_s=max_time, seed=seed, perception=perception)
-    return {"world": world.name, "variant": label, "success": res.success, "collision": res.collision,
-            "cause": res.failure_cause, "spl": res.spl, "time_s": res.time_s,
-            "collided_with": res.collided_with, "min_clearance_m": res.min_clearance_m}  # fmt: skip
+    return episode_row(world.name, label, res)
 
 
 def main() -> None:
