@@ -11,9 +11,6 @@ takes part.
 
     python benchmarks/choose_camera_costmap.py --sweep r9 --worlds 24 --seed 9900 --max-time 120 --workers 2 \\
         --out benchmarks/results/camera-r9-choice.json
-
-A row whose model is "previous" drives ``--previous-model`` instead of ``--model``, to compare two
-models in closed loop on the same train-split worlds.
 """
 
 from __future__ import annotations
@@ -28,15 +25,14 @@ from _pool import best_key, episode_row, run_jobs, tally, write_json
 STYLES = ("office", "home", "corridor", "field")
 INF = float("inf")
 PAD = {"thin_pad_m": 0.22, "thin_wall_m": 0.10, "thin_window_m": 0.65}  # the lidar's padding (round 8)
-#: (label, {Perception obstacle-layer attribute: value}, model) per sweep (``--sweep``); an empty dict
-#: keeps the base costmap (the camera's setting until round 9); model None is ``--model``, "previous"
-#: is ``--previous-model``
+#: (label, {Perception obstacle-layer attribute: value}) per sweep (``--sweep``); an empty dict keeps
+#: the base costmap (the camera's setting until round 9)
 SWEEPS = {
     # round 9: the retrained model did not beat the bundled one on held-out weak labels (0.9699
     # against 0.9706), so the bundled model drives every row
-    "r9": (("round 8 costmap (denoise, no keep, no pad)", {}, None),
-           ("keep >= 1.5, pad 0.22 (the lidar's)", {"denoise_keep_logodds": 1.5, **PAD}, None),
-           ("keep >= 3.0, pad 0.22", {"denoise_keep_logodds": 3.0, **PAD}, None)),
+    "r9": (("round 8 costmap (denoise, no keep, no pad)", {}),
+           ("keep >= 1.5, pad 0.22 (the lidar's)", {"denoise_keep_logodds": 1.5, **PAD}),
+           ("keep >= 3.0, pad 0.22", {"denoise_keep_logodds": 3.0, **PAD})),
 }  # fmt: skip
 
 
@@ -64,21 +60,16 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-time", type=float, default=120.0)
     ap.add_argument("--model", default="default", help="model spec (default: the bundled model)")
-    ap.add_argument("--previous-model", default=None, help='the model the "previous" rows drive')
     ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r9")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
     variants = SWEEPS[a.sweep]
-    if a.previous_model is None and any(v[2] == "previous" for v in variants):
-        ap.error(f"--sweep {a.sweep} has rows for --previous-model")
-    models = {None: a.model, "previous": a.previous_model}
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, label, attrs, a.max_time, models[model])
-            for i in range(a.worlds) for label, attrs, model in variants]  # fmt: skip
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, label, attrs, a.max_time, a.model)
+            for i in range(a.worlds) for label, attrs in variants]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
-    table = {v[0]: tally([r for r in rows if r["variant"] == v[0]]) for v in variants}
+    table = {label: tally([r for r in rows if r["variant"] == label]) for label, _ in variants}
     best = best_key(table)
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "model": a.model,
-           "previous_model": a.previous_model,
            "per_variant": table, "chosen": best,
            "rows": sorted(rows, key=lambda r: (r["variant"], r["world"]))}  # fmt: skip
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
