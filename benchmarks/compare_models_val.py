@@ -53,7 +53,13 @@ def main() -> None:
     for spec in a.models:
         seg = load_segmenter(spec, backend="onnx", threads=a.threads)
         r = evaluate(seg, sub, "val", "labels", progress=True, limit=a.limit)
-        out["models"][spec] = {"miou": r["miou"], "boundary_p95_px": r["boundary_px"]["p95"]}
+        out["models"][spec] = {
+            "miou": r["miou"],
+            "boundary_p95_px": r["boundary_px"]["p95"],
+            "miss_rate": r["columns_m"]["miss_rate"],
+            "false_near_rate": r["columns_m"]["false_near_rate"],
+            "columns_m": r["columns_m"],
+        }
         print(spec, out["models"][spec], flush=True)
     print(json.dumps(out, indent=1))
     write_json(a.json_out, out)

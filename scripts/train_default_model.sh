@@ -9,7 +9,9 @@
 # from the round-1 weights (L2-SP towards them), kept only if it beats that base.
 #   FROM_SCRATCH=1 train from scratch (EPOCHS, default 16); the candidate must beat BASE (default: the
 #                  bundled model)
-#   BASE=...       without FROM_SCRATCH: the model to refresh (default: the round-1 model, from git history)
+#   BASE=...       without FROM_SCRATCH: the model to refresh (default: the round-1 model, from git history;
+#                  `default`: the bundled model, as round 10 did: `BASE=default scripts/train_default_model.sh data/r9`)
+#   THIN_WEIGHT=W  without FROM_SCRATCH: loss weight of thin foreground columns (default 1)
 #   WORKERS=N      worlds collected at once (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,6 +20,8 @@ FL=.venv/bin/floorline
 PY=.venv/bin/python
 EPOCHS=${EPOCHS:-16}
 REFRESH_EPOCHS=${REFRESH_EPOCHS:-3}
+# loss weight of thin foreground columns in the refresh (segmentation.losses); 1: plain cross-entropy
+THIN_WEIGHT=${THIN_WEIGHT:-1}
 # worlds collected at once (the dataset is the same for any number)
 WORKERS=${WORKERS:-2}
 mkdir -p "$WORK"
@@ -37,19 +41,20 @@ if [ "${FROM_SCRATCH:-0}" = 1 ]; then
     HELD="$WORK/run"
 else
     BASE=${BASE:-$WORK/base.onnx}
-    # the round-1 model (16 epochs on --style mixed), as bundled until round 4
-    [ -f "$BASE" ] || git show d98a209:src/floorline/assets/default_model.onnx > "$BASE"
+    # the round-1 model (16 epochs on --style mixed), as bundled until round 4; BASE=default refreshes
+    # the bundled model itself (round 10)
+    [ "$BASE" = default ] || [ -f "$BASE" ] || git show d98a209:src/floorline/assets/default_model.onnx > "$BASE"
     # the training worlds exactly as `floorline train` would hold them out (val_fraction 0.2, seed 0)
     [ -f "$WORK/train320/frames.jsonl" ] || $PY scripts/split_dataset_worlds.py "$WORK/train" "$WORK/train320"
     [ -f "$WORK/refresh/model.onnx" ] || $FL adapt "$WORK/train320" --base "$BASE" --epochs "$REFRESH_EPOCHS" \
-        --holdout 0.1 --threads 2 --out "$WORK/refresh"
+        --holdout 0.1 --threads 2 --thin-weight "$THIN_WEIGHT" --out "$WORK/refresh"
     CANDIDATE="$WORK/refresh/model.onnx"
     HELD="$WORK/train320"
 fi
-# selection: the held-out training worlds, weak labels only (ground truth never selects)
+# selection: the held-out training worlds, weak labels only (ground truth never selects); since round 10
+# on the column rays the map is built from, not meanIoU alone (benchmarks/select_model.py)
 $PY benchmarks/compare_models_val.py "$WORK/train" "$HELD" "$BASE" "$CANDIDATE" --json-out "$WORK/selection.json"
-if ! $PY -c "import json,sys; m=json.load(open(sys.argv[1]))['models']; sys.exit(0 if m[sys.argv[3]]['miou'] > m[sys.argv[2]]['miou'] else 1)" \
-        "$WORK/selection.json" "$BASE" "$CANDIDATE"; then
+if ! $PY benchmarks/select_model.py "$WORK/selection.json" "$BASE" "$CANDIDATE"; then
     echo "the candidate does not beat its base on the held-out worlds' weak labels: bundled model unchanged" >&2
     exit 1
 fi

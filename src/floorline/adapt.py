@@ -79,7 +79,8 @@ class AdaptConfig:
         holdout_fraction: the last fraction of each world's robot time that is held out.
         guard_m, guard_deg: a training frame this close (position and heading) to a held-out frame is
             dropped from training.
-        batch_size, lr, l2sp, replay_per_batch: the fine-tune (``segmentation.finetune.FinetuneConfig``).
+        batch_size, lr, l2sp, replay_per_batch, thin_weight: the fine-tune
+            (``segmentation.finetune.FinetuneConfig``).
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -95,6 +96,7 @@ class AdaptConfig:
     lr: float = 1e-3
     l2sp: float = 0.01
     replay_per_batch: int = 4
+    thin_weight: float = 1.0
     threads: int = 2
     figure_frames: int = 4
 
@@ -109,6 +111,8 @@ class AdaptConfig:
             raise InputError("guard distance and angle must be ≥ 0", field="--guard")
         if self.threads < 1:
             raise InputError(f"must be ≥ 1, got {self.threads}", field="--threads")
+        if not (self.thin_weight >= 1 and math.isfinite(self.thin_weight)):
+            raise InputError(f"must be a finite number ≥ 1, got {self.thin_weight}", field="--thin-weight")
 
 
 @dataclass
@@ -614,6 +618,7 @@ def _finetune_stage(
             replay_per_batch=cfg.replay_per_batch,
             seed=cfg.seed,
             threads=cfg.threads,
+            thin_weight=cfg.thin_weight,
         )
         size = tuple(model.config["input_size"])
         site_frames = SegmentationFrames(ds, split.train_ids, size, fcfg.augment, cfg.seed)

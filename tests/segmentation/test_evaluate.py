@@ -85,6 +85,9 @@ def test_perfect_prediction_and_splits(tiny):
     seg = LookupSegmenter({10: GT1, 20: GT2, 30: GT2})
     r = evaluate(seg, tiny, split="all", progress=False)
     assert r["frames"] == 3 and r["miou"] == 1.0 and r["boundary_px"]["p95"] == 0.0
+    # a perfect prediction misses no obstacle column and puts none in front of known floor
+    assert r["columns_m"]["missed"] == 0 and r["columns_m"]["false_near"] == 0
+    assert r["columns_m"]["columns"] > 0
     with pytest.raises(InputError, match="split 'val'"):
         evaluate(seg, tiny, split="val", progress=False)
     with pytest.raises(InputError, match="against"):

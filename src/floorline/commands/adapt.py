@@ -41,6 +41,13 @@ import click
 )
 @click.option("--lr", type=float, default=1e-3, show_default=True, help="Peak learning rate.")
 @click.option(
+    "--thin-weight",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
+)
+@click.option(
     "--holdout",
     type=float,
     default=0.25,
@@ -67,6 +74,7 @@ def adapt(
     replay: Path | None,
     l2sp: float,
     lr: float,
+    thin_weight: float,
     holdout: float,
     rig_path: Path | None,
     threads: int,
@@ -89,6 +97,7 @@ def adapt(
         seed=seed,
         l2sp=l2sp,
         lr=lr,
+        thin_weight=thin_weight,
         holdout_fraction=holdout,
         threads=threads,
     )

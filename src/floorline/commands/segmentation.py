@@ -53,6 +53,13 @@ def _echo_json(obj: dict) -> None:
 @click.option("--lr", type=float, default=3e-3, show_default=True, help="Peak learning rate (AdamW).")
 @click.option("--schedule", type=click.Choice(["onecycle", "cosine"]), default="onecycle", show_default=True)
 @click.option("--weight-decay", type=float, default=1e-4, show_default=True)
+@click.option(
+    "--thin-weight",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
+)
 @click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
@@ -79,6 +86,7 @@ def train(
     lr: float,
     schedule: str,
     weight_decay: float,
+    thin_weight: float,
     val_fraction: float,
     seed: int,
     threads: int | None,
@@ -105,6 +113,7 @@ def train(
         batch_size=batch_size,
         lr=lr,
         weight_decay=weight_decay,
+        thin_weight=thin_weight,
         schedule=schedule,
         seed=seed,
         val_fraction=val_fraction,

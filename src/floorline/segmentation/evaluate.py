@@ -10,7 +10,9 @@ meanIoU is the mean of the two classes' IoU, each from intersection and union co
 frames (``labeling.metrics.ConfusionCounter``), not a mean of per-frame IoUs. The boundary error is,
 per image column, the absolute difference in pixel rows between where the prediction's and the
 reference's bottom drivable run ends, pooled over all columns of all frames: median, 95th percentile,
-and the fraction of columns within 2 and 5 px. ``ms_per_frame`` is the wall time of ``predict``
+and the fraction of columns within 2 and 5 px. ``columns_m`` compares the column scans' rays on the
+floor, as the map sees them (``perception.column_agreement``): the share of near obstacle columns the
+prediction misses and of columns where it puts a false obstacle near the robot. ``ms_per_frame`` is the wall time of ``predict``
 (resize and argmax included) per frame, a by-product here — ``floorline segment`` and the benchmark
 time under controlled conditions.
 """
@@ -56,7 +58,8 @@ def evaluate(
 
     Returns:
         ``{frames, miou, iou {drivable, non_drivable}, boundary_px {median, p95, within_2px,
-        within_5px, columns}, against, split, pixels, ms_per_frame {median, p95}, model, backend}``;
+        within_5px, columns}, columns_m {columns, near_obstacles, missed, miss_rate, false_near,
+        false_near_rate, near_m, tol_m}, against, split, pixels, ms_per_frame {median, p95}, model, backend}``;
         a metric with nothing to count is None.
     """
     from floorline.dataset import Dataset
@@ -78,8 +81,11 @@ def evaluate(
             raise InputError(f"must be ≥ 1, got {limit}", field="limit")
         frames = frames[:limit]
 
+    from floorline.perception.column_agreement import ColumnAgreement
+
     counter = ConfusionCounter()
     boundary = BoundaryErrorAccumulator()
+    columns = ColumnAgreement(dataset.rig)
     times_ms: list[float] = []
     iterator: Any = frames
     if progress:
@@ -108,6 +114,7 @@ def evaluate(
             )
         counter.update(pred, ref)
         boundary.update(pred, ref)
+        columns.update(pred, ref)
 
     iou = counter.iou()
     stats = boundary.stats()
@@ -122,6 +129,7 @@ def evaluate(
             "within_5px": _finite(stats["within_5px"]),
             "columns": int(stats["columns"]),
         },
+        "columns_m": {k: _finite(v) if isinstance(v, float) else v for k, v in columns.stats().items()},
         "against": against,
         "split": split,
         "pixels": counter.pixels,

@@ -49,12 +49,12 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from floorline.errors import InputError
-from floorline.segmentation.data import IGNORE, AugmentConfig, SegmentationFrames
+from floorline.segmentation.data import AugmentConfig, SegmentationFrames
 from floorline.segmentation.errors import ModelFileError
+from floorline.segmentation.losses import weighted_cross_entropy
 from floorline.segmentation.models.base import SegmentationModel
 
 # --- the base model ------------------------------------------------------------------------------
@@ -195,6 +195,8 @@ class FinetuneConfig:
         augment: augmentation of the site frames and the replay frames (None: none).
         seed: data order, augmentation and replay draws.
         threads: torch intra-op threads (None: torch's default).
+        thin_weight: loss weight of the pixels of thin foreground columns (``segmentation.losses``);
+            1 is plain cross-entropy.
     """
 
     epochs: int = 6
@@ -205,8 +207,11 @@ class FinetuneConfig:
     augment: AugmentConfig | None = field(default_factory=AugmentConfig)
     seed: int = 0
     threads: int | None = None
+    thin_weight: float = 1.0
 
     def validate(self) -> None:
+        if not (self.thin_weight >= 1 and math.isfinite(self.thin_weight)):
+            raise InputError(f"must be a finite number ≥ 1, got {self.thin_weight}", field="thin_weight")
         if self.epochs < 1:
             raise InputError(f"must be ≥ 1, got {self.epochs}", field="epochs")
         if self.batch_size < 1:
@@ -347,8 +352,7 @@ def finetune(
                 x = torch.stack([it[0] for it in items])
                 y = torch.stack([it[1] for it in items])
                 logits = model(x)
-                n_valid = (y != IGNORE).sum()
-                ce = F.cross_entropy(logits, y, ignore_index=IGNORE, reduction="sum") / n_valid.clamp(min=1)
+                ce, _ = weighted_cross_entropy(logits, y, config.thin_weight)
                 pen = torch.zeros(())
                 if config.l2sp > 0:
                     pen = 0.5 * config.l2sp * sum(((p - a) ** 2).sum() for p, a in zip(params, anchor))

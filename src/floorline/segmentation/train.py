@@ -47,12 +47,12 @@ from typing import Any
 import numpy as np
 import torch
 import torch.distributed as dist
-import torch.nn.functional as F
 from torch.utils.data import DataLoader, DistributedSampler
 
 from floorline.errors import InputError
 from floorline.segmentation import MODEL_NAMES
 from floorline.segmentation.data import IGNORE, AugmentConfig, SegmentationFrames, split_by_world
+from floorline.segmentation.losses import weighted_cross_entropy
 
 SCHEDULES = ("onecycle", "cosine")
 DEVICES = ("cpu", "cuda", "auto")
@@ -77,6 +77,7 @@ class TrainConfig:
     cache: bool = True
     bn_frames: int = 256  # training frames (un-augmented) to re-estimate BatchNorm statistics on; 0 off
     device: str = "auto"  # cpu, cuda or auto (cuda when this torch build sees a GPU, else cpu)
+    thin_weight: float = 1.0  # loss weight of thin foreground columns (segmentation.losses); 1: plain CE
 
     def validate(self) -> None:
         if self.model not in MODEL_NAMES:
@@ -100,6 +101,8 @@ class TrainConfig:
             raise InputError(f"must be ≥ 1, got {self.threads}", field="threads")
         if self.device not in DEVICES:
             raise InputError(f"must be one of {', '.join(DEVICES)}, got {self.device!r}", field="device")
+        if not (self.thin_weight >= 1 and math.isfinite(self.thin_weight)):
+            raise InputError(f"must be a finite number ≥ 1, got {self.thin_weight}", field="thin_weight")
         if self.augment is not None:
             self.augment.validate()
 
@@ -543,9 +546,8 @@ def _train(dataset, out, config, state, ctx, device, progress, on_epoch) -> dict
         for x, y in loader:
             x, y = x.to(device, non_blocking=True), y.to(device, non_blocking=True)
             logits = net(x)
-            n_valid = (y != IGNORE).sum()
-            # sum / count rather than mean: a batch whose pixels are all ignored gives 0, not NaN
-            loss = F.cross_entropy(logits, y, ignore_index=IGNORE, reduction="sum") / n_valid.clamp(min=1)
+            # a weighted mean over labelled pixels: a batch whose pixels are all ignored gives 0, not NaN
+            loss, n_valid = weighted_cross_entropy(logits, y, config.thin_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
