@@ -21,7 +21,7 @@ def row_of_distance(d: float) -> int:
     camera is tilted down by ``tilt``, so ``v = cy + fy · tan(atan(h / d) − tilt)``."""
     cam = RIG.camera
     v = cam.cy + cam.fy * math.tan(math.atan(cam.height_m / d) - cam.tilt_rad)
-    return int(round(v - 0.5))
+    return round(v - 0.5)
 
 
 def label_with_boundary(rows: np.ndarray, key_value: int = 0) -> np.ndarray:
