@@ -46,7 +46,7 @@ def test_unknown_key_pixels_and_edge_columns_are_not_thin():
     rows[0:3] = [45] * 3  # at the left edge: no background on its left
     rows[20:23] = [45] * 3
     y = label(rows)
-    y[: 46, 20:23] = 255  # the pole's key pixels unknown
+    y[:46, 20:23] = 255  # the pole's key pixels unknown
     assert not thin_column_mask(y[None]).any()
 
 
