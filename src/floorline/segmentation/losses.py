@@ -4,8 +4,8 @@ Plain per-pixel cross-entropy weighs an obstacle by its area in the image. A pol
 lamp's stem is a few columns wide in front of a far background, so it adds almost nothing to the loss,
 and a network can read it as floor at no cost. The robot, though, drives into exactly those columns.
 Measured on the held-out train-split worlds of the round-9 collection (weak labels), the bundled model
-missed 32 % of the near columns of such thin foreground obstacles, against 3.4 % of other near
-obstacle columns (``perception.column_agreement``'s miss test).
+missed 32 % of the near columns of thin foreground obstacles (``benchmarks/thin_misses.py``: the label
+6 cm to either side lies more than 0.3 m farther), against 3.4 % of other near obstacle columns.
 
 :func:`thin_column_mask` finds those columns in a label batch from the labels alone. Per image column,
 the key row ``b`` is the first non-drivable row above the bottom drivable run (larger = nearer the
