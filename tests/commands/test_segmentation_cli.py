@@ -57,6 +57,8 @@ def test_evaluate_json_fields(trained):
     assert out["miou"] == pytest.approx((out["iou"]["drivable"] + out["iou"]["non_drivable"]) / 2)
     res = _run("evaluate", "classic", ds, "--against", "labels", "--split", "train")
     assert res.exit_code == 0 and "mIoU" in res.stdout and "9 frames" in res.stdout
+    assert "near obstacles missed" in res.stdout
+    assert {"miss_rate", "false_near_rate", "near_obstacles"} <= set(out["columns_m"])
 
 
 def test_export_then_segment_with_onnx_and_torch(trained, tmp_path):
@@ -92,6 +94,7 @@ def test_export_then_segment_with_onnx_and_torch(trained, tmp_path):
         (["train", "{ds}", "--model", "vgg", "--out", "{tmp}/r"], "unknown model 'vgg'"),
         (["train", "{tmp}/missing", "--model", "fast", "--out", "{tmp}/r"], "dataset folder not found"),
         (["train", "{ds}", "--model", "fast", "--input-size", "64by48", "--out", "{tmp}/r"], "WIDTHxHEIGHT"),
+        (["train", "{ds}", "--model", "fast", "--thin-weight", "0.5", "--out", "{tmp}/r"], "≥ 1, got 0.5"),
         (["evaluate", "{run}", "{tmp}/missing"], "dataset folder not found"),
         (["evaluate", "{tmp}/nope.pt", "{ds}"], "no such model"),
         (["evaluate", "init:vgg", "{ds}"], "unknown architecture"),

@@ -79,3 +79,14 @@ def test_bad_input_is_refused():
         key_rows(torch.zeros(H, W, dtype=torch.int64))
     with pytest.raises(InputError):
         thin_column_mask(torch.zeros(1, H, W, dtype=torch.int64), window_px=0)
+
+
+@pytest.mark.parametrize("bad", [0.5, float("nan"), float("inf")])
+def test_every_config_refuses_a_thin_weight_below_one_or_not_finite(bad):
+    from floorline.adapt import AdaptConfig
+    from floorline.segmentation.finetune import FinetuneConfig
+    from floorline.segmentation.train import TrainConfig
+
+    for cfg in (TrainConfig(thin_weight=bad), FinetuneConfig(thin_weight=bad), AdaptConfig(thin_weight=bad)):
+        with pytest.raises(InputError, match="thin"):
+            cfg.validate()

@@ -197,7 +197,8 @@ def evaluate(
     limit: int | None,
     as_json: bool,
 ) -> None:
-    """Score MODEL on DATASET's split: meanIoU, per-class IoU, per-column boundary error."""
+    """Score MODEL on DATASET's split: meanIoU, per-class IoU, per-column boundary error, and the
+    column rays in metres (near obstacles missed, false near obstacles)."""
     from floorline.dataset import Dataset
     from floorline.segmentation.evaluate import evaluate as run_evaluate
 
@@ -220,6 +221,12 @@ def evaluate(
         f"non-drivable {f(result['iou']['non_drivable'])}); boundary median {f(b['median'], '.1f')} px, "
         f"p95 {f(b['p95'], '.1f')} px, within 2 px {f(b['within_2px'], '.3f')}, "
         f"within 5 px {f(b['within_5px'], '.3f')}"
+    )
+    c = result["columns_m"]
+    click.echo(
+        f"  columns within {c['near_m']:g} m: near obstacles missed {f(c['miss_rate'], '.2%')} "
+        f"({c['missed']} of {c['near_obstacles']}), false near obstacles {f(c['false_near_rate'], '.2%')} "
+        f"({c['false_near']} of {c['columns']} columns)"
     )
 
 
