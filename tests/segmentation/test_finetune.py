@@ -56,7 +56,15 @@ def test_bundled_model_runs_and_its_torch_rebuild_computes_the_same_masks():
         assert a.shape == (480, 640) and set(np.unique(a)) <= {0, 1}
         assert np.mean(a == b) > 0.999
         ref = run_onnx_logits(DEFAULT_MODEL_PATH, frame[None])
-        assert np.max(np.abs(_logits(model, frame[None]) - ref)) < 1e-3 * max(1.0, np.max(np.abs(ref)))
+        got = _logits(model, frame[None])
+        # The column head's logits are log-probabilities, and P(drivable) is one minus a cumulative sum:
+        # where it is ~1e-5, float32 cancellation alone moves its log by ~0.1 (the torch checkpoint the
+        # file was exported from differs from the graph as much there). Compare probabilities, and
+        # logits where both classes are at least 1e-3 likely.
+        p_got, p_ref = np.exp(got), np.exp(ref)
+        assert np.max(np.abs(p_got - p_ref)) < 1e-4
+        sure = (p_ref.min(axis=1, keepdims=True) >= 1e-3).repeat(2, axis=1)
+        assert sure.any() and np.max(np.abs(got - ref)[sure]) < 1e-3 * max(1.0, np.max(np.abs(ref)))
     # the smooth frame's bottom is floor, its top is not
     m = onnx_seg.predict(smooth)
     assert m[-20:].mean() > 0.9 and m[:20].mean() < 0.1
