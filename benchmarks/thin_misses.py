@@ -33,8 +33,7 @@ def main() -> None:
     ap.add_argument("--json-out", type=Path, default=None)
     a = ap.parse_args()
     from floorline.dataset import Dataset
-    from floorline.perception.column_scan import key_obstacle_pixels
-    from floorline.perception.obstacle_points import frame_obstacles
+    from floorline.perception.column_agreement import compare_columns
     from floorline.segmentation.runtime import load_segmenter
 
     ds = Dataset.open(a.dataset)
@@ -48,25 +47,21 @@ def main() -> None:
         for rec in frames:
             ref = ds.label(rec.id)
             pred = np.asarray(seg.predict(ds.image(rec.id)))
-            fr = frame_obstacles(ref, ds.rig, (0.0, 0.0, 0.0), max_range_m=1e3)
-            fp = frame_obstacles(pred, ds.rig, (0.0, 0.0, 0.0), max_range_m=1e3)
-            rows, has = key_obstacle_pixels(ref)
-            cols = np.arange(ref.shape[1])
-            obstacle = fr.is_obstacle & has & (ref[-1] != 255)
-            obstacle[obstacle] = ref[rows[obstacle], cols[obstacle]] == 0
-            d = np.where(obstacle, fr.dist, np.inf)
-            near = obstacle & (d <= NEAR_M)
+            c = compare_columns(pred, ref, ds.rig, NEAR_M, TOL_M, column_step=1)
+            near = c.near
+            # a neighbour without a real obstacle counts as background at infinity
+            d = np.where(c.ref_obstacle, c.ref_dist, np.inf)
             # lateral offset of 6 cm at the column's distance, in pixels (at least 2)
             k = np.maximum(2, np.ceil(SIDE_M * fx / np.where(near, d, 1.0))).astype(int)
+            cols = c.columns
             left, right = cols - k, cols + k
             inside = (left >= 0) & (right < len(cols))
             thin = np.zeros_like(near)
             idx = np.flatnonzero(near & inside)
             thin[idx] = (d[left[idx]] > d[idx] + STEP_M) & (d[right[idx]] > d[idx] + STEP_M)
-            seen = fp.is_obstacle & (fp.dist <= fr.dist + TOL_M)
             for name, m in (("thin", near & thin), ("other", near & ~thin)):
                 counts[name][0] += int(m.sum())
-                counts[name][1] += int((m & ~seen).sum())
+                counts[name][1] += int((m & c.missed).sum())
         out["models"][spec] = {
             name: {"columns": n, "missed": miss, "miss_rate": miss / n if n else None}
             for name, (n, miss) in counts.items()

@@ -55,3 +55,14 @@ def check_modes(modes: str, valid: tuple[str, ...] | list[str], field: str = "--
     if dup:
         raise InputError(f"{', '.join(dup)} given twice in {modes!r}", field=field)
     return items
+
+
+#: ``--thin-weight`` of ``train`` and ``adapt``: the loss weight of thin foreground columns
+#: (``floorline.segmentation.losses``); the configs refuse values below 1 with one line.
+thin_weight_option = click.option(
+    "--thin-weight",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
+)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from floorline.commands._options import thin_weight_option
+
 
 @click.command()
 @click.argument("sites", metavar="SITE...", nargs=-1, required=True, type=click.Path(path_type=Path))
@@ -40,13 +42,7 @@ import click
     "--l2sp", type=float, default=0.01, show_default=True, help="Weight of the pull towards the base weights."
 )
 @click.option("--lr", type=float, default=1e-3, show_default=True, help="Peak learning rate.")
-@click.option(
-    "--thin-weight",
-    type=float,
-    default=1.0,
-    show_default=True,
-    help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
-)
+@thin_weight_option
 @click.option(
     "--holdout",
     type=float,

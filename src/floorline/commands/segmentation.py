@@ -17,6 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from floorline.commands._options import thin_weight_option
 from floorline.errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -53,13 +54,7 @@ def _echo_json(obj: dict) -> None:
 @click.option("--lr", type=float, default=3e-3, show_default=True, help="Peak learning rate (AdamW).")
 @click.option("--schedule", type=click.Choice(["onecycle", "cosine"]), default="onecycle", show_default=True)
 @click.option("--weight-decay", type=float, default=1e-4, show_default=True)
-@click.option(
-    "--thin-weight",
-    type=float,
-    default=1.0,
-    show_default=True,
-    help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
-)
+@thin_weight_option
 @click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(

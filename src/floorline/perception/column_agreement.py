@@ -39,6 +39,63 @@ NEAR_M = 2.5
 TOL_M = 0.2
 
 
+@dataclass(frozen=True)
+class ColumnRays:
+    """One frame's columns compared (see the module docstring), arrays over the compared columns.
+
+    Attributes:
+        columns: image columns compared.
+        labelled: the reference's bottom pixel is labelled (not 255).
+        ref_dist: horizontal distance (m) from the camera's floor point to the end of the reference's
+            ray: its obstacle junction, or as far as it knows the floor free.
+        ref_obstacle: the reference's ray ends at a real obstacle (a 0 key pixel, not 255).
+        near: ``ref_obstacle`` within ``near_m``.
+        missed: near, and the prediction has no obstacle within ``tol_m`` beyond it.
+        false_near: the prediction has an obstacle within ``near_m``, more than ``tol_m`` in front of the
+            end of the reference's ray.
+    """
+
+    columns: NDArray[np.int64]
+    labelled: NDArray[np.bool_]
+    ref_dist: NDArray[np.float64]
+    ref_obstacle: NDArray[np.bool_]
+    near: NDArray[np.bool_]
+    missed: NDArray[np.bool_]
+    false_near: NDArray[np.bool_]
+
+
+def compare_columns(
+    pred: ArrayLike,
+    ref: ArrayLike,
+    rig: RigConfig,
+    near_m: float = NEAR_M,
+    tol_m: float = TOL_M,
+    column_step: int = 1,
+) -> ColumnRays:
+    """Compare one frame's column rays: ``pred`` and ``ref`` are H×W masks (1 drivable, 0 not, 255
+    unknown in ``ref``), both seen from the same pose by ``rig``'s camera."""
+    p, r = np.asarray(pred), np.asarray(ref)
+    if p.shape != r.shape or p.ndim != 2:
+        raise InputError(f"masks must be H×W of one shape, got {p.shape} and {r.shape}", field="mask")
+    pose = (0.0, 0.0, 0.0)
+    # far enough that every floor point the camera sees is inside the trusted range
+    far = 1e3
+    fp = frame_obstacles(p, rig, pose, max_range_m=far, column_step=column_step)
+    fr = frame_obstacles(r, rig, pose, max_range_m=far, column_step=column_step)
+    cols = fr.columns
+    labelled = r[r.shape[0] - 1, cols] != IGNORE
+    # a reference junction counts as an obstacle only where its key pixel is a real 0, not 255
+    rows = _key_rows(r, cols)
+    ref_obstacle = fr.is_obstacle & (rows >= 0)
+    ref_obstacle[ref_obstacle] = r[rows[ref_obstacle], cols[ref_obstacle]] == 0
+    ref_obstacle &= labelled
+    near = ref_obstacle & (fr.dist <= near_m)
+    seen = fp.is_obstacle & (fp.dist <= fr.dist + tol_m)
+    # the reference knows the floor free up to its ray's end, obstacle or not
+    false_near = labelled & fp.is_obstacle & (fp.dist <= near_m) & (fr.dist > fp.dist + tol_m)
+    return ColumnRays(cols, labelled, fr.dist, ref_obstacle, near, near & ~seen, false_near)
+
+
 @dataclass
 class ColumnAgreement:
     """Counts pooled over frames (see the module docstring); ``update`` adds one frame."""
@@ -62,31 +119,11 @@ class ColumnAgreement:
 
     def update(self, pred: ArrayLike, ref: ArrayLike) -> None:
         """Add one frame: ``pred`` and ``ref`` are H×W masks (1 drivable, 0 not, 255 unknown in ``ref``)."""
-        p, r = np.asarray(pred), np.asarray(ref)
-        if p.shape != r.shape or p.ndim != 2:
-            raise InputError(f"masks must be H×W of one shape, got {p.shape} and {r.shape}", field="mask")
-        pose = (0.0, 0.0, 0.0)
-        # far enough that every floor point the camera sees is inside the trusted range
-        far = 1e3
-        fp = frame_obstacles(p, self.rig, pose, max_range_m=far, column_step=self.column_step)
-        fr = frame_obstacles(r, self.rig, pose, max_range_m=far, column_step=self.column_step)
-        cols = fr.columns
-        h = r.shape[0]
-        labelled = r[h - 1, cols] != IGNORE
-        # a reference junction counts as an obstacle only where its key pixel is a real 0, not 255
-        rows = _key_rows(r, cols)
-        ref_obstacle = fr.is_obstacle & (rows >= 0)
-        ref_obstacle[ref_obstacle] = r[rows[ref_obstacle], cols[ref_obstacle]] == 0
-        ref_obstacle &= labelled
-        near = ref_obstacle & (fr.dist <= self.near_m)
-        seen = fp.is_obstacle & (fp.dist <= fr.dist + self.tol_m)
-        missed = near & ~seen
-        # the reference knows the floor free up to its ray's end, obstacle or not
-        false_near = labelled & fp.is_obstacle & (fp.dist <= self.near_m) & (fr.dist > fp.dist + self.tol_m)
-        self.columns += int(labelled.sum())
-        self.near_obstacles += int(near.sum())
-        self.missed += int(missed.sum())
-        self.false_near += int(false_near.sum())
+        c = compare_columns(pred, ref, self.rig, self.near_m, self.tol_m, self.column_step)
+        self.columns += int(c.labelled.sum())
+        self.near_obstacles += int(c.near.sum())
+        self.missed += int(c.missed.sum())
+        self.false_near += int(c.false_near.sum())
 
     def stats(self) -> dict[str, float | int | None]:
         """``{columns, near_obstacles, missed, miss_rate, false_near, false_near_rate, near_m, tol_m}``;
