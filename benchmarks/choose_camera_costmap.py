@@ -33,6 +33,12 @@ SWEEPS = {
     "r9": (("round 8 costmap (denoise, no keep, no pad)", {}),
            ("keep >= 1.5, pad 0.22 (the lidar's)", {"denoise_keep_logodds": 1.5, **PAD}),
            ("keep >= 3.0, pad 0.22", {"denoise_keep_logodds": 3.0, **PAD})),
+    # round 11: the weighting of obstacle rays by the network's confidence (chosen in round 3 on test
+    # worlds, compared in round 5 on test worlds) nearly silences the 3 cm base of a coat stand, whose
+    # rows above are floor again (probed on train worlds 10600-10619)
+    "r11": (("weighted (round 10)", {}),
+            ("weight floor 0.5", {"confidence_floor": 0.5}),
+            ("unweighted", {"confidence_weighting": False})),
 }  # fmt: skip
 
 

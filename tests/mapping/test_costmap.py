@@ -338,3 +338,27 @@ def test_box_count_matches_a_brute_force_count(ny, nx, side, seed) -> None:
     # a strided view (a block of the window) counts the same as its copy
     big = np.pad(mask, ((0, 0), (0, 3)))
     np.testing.assert_array_equal(_box_count(big[:, :nx], side), truth)
+
+
+def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padded_one_back() -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12)
+    cam = np.array([2.0, 3.0])
+    pole = np.array([[4.0, 3.0]])
+    for _ in range(6):
+        cm.update(hits(cam, pole), cam)
+    (pr, pc) = (int(v[0]) for v in cm.obstacles.cell_of(pole))
+    q = (cm.obstacles.cell_centers(np.array([pr]), np.array([pc]))[0] + np.array([0.0, -0.5]))[None]
+    assert cm.padding_active
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.12, abs=1e-4)
+    cm.suspend_padding(True)
+    assert not cm.padding_active
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5, abs=1e-4)
+    # frames while suspended keep the plain field, incrementally as over the whole window
+    for _ in range(3):
+        cm.update(hits(cam, pole), cam)
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5, abs=1e-4)
+    cm.suspend_padding(False)
+    assert cm.padding_active
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.12, abs=1e-4)
+    # without padding configured there is nothing to suspend
+    assert not room_costmap(denoise_min_group=1).padding_active

@@ -213,3 +213,87 @@ def test_inside_the_stop_distance_the_robot_drives_out_along_a_path_that_leads_a
     # outside the stop distance nothing changes: the robot's own clearance rules
     pose = np.array([4.0, 0.5, 0.0])
     assert command(0.0).v > 0
+
+
+def test_deep_inside_the_stop_distance_the_robot_creeps_out_along_a_path_that_leads_away() -> None:
+    # office-train-10520: a thin obstacle's padding grew round the robot after it came there. Even
+    # 0.3 m along its way out the clearance is still inside the stop distance, so reading that stretch
+    # (the round-9 rule) still gives 0 m/s; a path that leads away is now crept along.
+    from floorline.control.path import TrackPath
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.navigation.stack import NavigationStack
+
+    w = box_world("room", 8, 4, [4, 2, 0], [7, 2])
+    stack = NavigationStack(PriorMap.from_world(w), w.start, w.goal, RIG)
+    stop = stack.controller.config.limits.stop_clearance_m
+    pose = np.array([4.0, 0.12, 0.0])  # 7 cm from the south wall's surface cells
+
+    def track(heading: float) -> TrackPath:
+        s = np.linspace(0.0, 2.0, 41)
+        x, y = pose[0] + s * math.cos(heading), pose[1] + s * math.sin(heading)
+        return TrackPath(x, y, np.full_like(s, heading), np.zeros_like(s), s)
+
+    def command(heading: float):
+        stack._track = track(heading)
+        return stack.control(np.array([pose[0], pose[1], heading]), 0.0)
+
+    shallow = math.radians(15)
+    ahead = track(shallow)
+    near = ahead.s <= stack.config.escape_ahead_m
+    assert float(np.max(stack.costmap.clearance(np.column_stack([ahead.x, ahead.y])[near]))) < stop
+    v = command(shallow).v
+    assert 0.0 < v <= stack.config.escape_speed_mps + 1e-12  # out, slowly
+    assert command(0.0).v == 0.0  # along the wall: no farther from it, the stop holds
+    assert command(-shallow).v == 0.0  # towards it
+    assert not stack._leads_away(np.array([pose[0], pose[1], 0.0]), track(0.0))
+
+
+def test_when_only_the_padding_shuts_every_route_it_is_suspended_then_restored_further_on() -> None:
+    # corridor-train-10510: the lidar sees four table legs as lone (thin) cells and pads each to a
+    # disc, a guess of a base below the scan plane. Here one leg stands in the middle of a 1.3 m
+    # corridor: padded, neither side fits the robot; plain, both do.
+    from floorline.mapping.costmap import CostmapConfig
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.navigation.stack import NO_ROUTE, NavigationStack
+
+    w = box_world("corridor", 8, 1.3, [1.0, 0.65, 0.0], [7.0, 0.65])
+    costmap = CostmapConfig(robot_radius_m=RIG.robot.radius_m, denoise_min_group=1, thin_pad_m=0.22,
+                            thin_wall_m=0.10, thin_window_m=0.65)  # fmt: skip
+    stack = NavigationStack(PriorMap.from_world(w), w.start, w.goal, RIG, StackConfig(costmap=costmap))
+    cm = stack.costmap
+    r, c = cm.obstacles.cell_of(np.array([[4.0, 0.65]]))
+    cm.obstacles.logodds[r, c] = cm.obstacles.config.l_max
+    pose = np.array([3.3, 0.65, 0.0])  # the leg within the clear step's keep radius
+    cm.update(None, pose[:2])
+    assert cm.padding_active
+    assert not stack.replan(pose, 1.0, "test")  # padded: no route
+    stack._start_recovery(pose, 1.0, NO_ROUTE)
+    assert not cm.padding_active
+    kinds = [(e.kind, e.detail) for e in stack.events]
+    assert ("recovery", "thin padding suspended for 2 m") in kinds
+    assert stack.replans == 1 and stack.state == "navigating"  # the replan after the clear step found one
+    # the new reference passes the leg with the lethal radius, not the padded one
+    leg = cm.obstacles.cell_centers(r, c)[0]
+    d = np.hypot(*(stack.reference.xy - leg).T)
+    # (the spline through the A* cells may cut a corner by a few cm)
+    assert cm.config.lethal_radius_m - 0.03 <= d.min() < cm.config.lethal_radius_m + cm.config.thin_pad_m
+    # restored once the robot is 2 m on, not before
+    stack._restore_padding(np.array([5.0, 0.65, 0.0]), 5.0)
+    assert not cm.padding_active
+    stack._restore_padding(np.array([5.4, 0.65, 0.0]), 6.0)
+    assert cm.padding_active
+    assert stack.events[-1].kind == "padding_restored"
+
+
+@pytest.mark.parametrize(
+    "kw", [{"escape_speed_mps": -0.1}, {"escape_speed_mps": math.nan}, {"escape_ahead_m": math.inf}]
+)
+def test_stack_config_refuses_a_bad_escape_setting(kw: dict) -> None:
+    with pytest.raises(InputError, match=next(iter(kw))):
+        StackConfig(**kw)
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.inf, math.nan])
+def test_recovery_config_refuses_a_bad_unpad_distance(bad: float) -> None:
+    with pytest.raises(InputError, match="unpad_m"):
+        RecoveryConfig(unpad_m=bad)

@@ -238,3 +238,27 @@ def test_a_robot_closer_than_its_radius_gets_a_plan_out_not_a_stop(start_clear: 
     c_start = float(np.min(np.hypot(*(wall - [0.0, 0.0]).T)))
     closer = np.full(len(plan.s), -0.5 * start_clear)
     assert not planner._path_clear(plan.s, closer, PointClearance(wall), c_start)[0]
+
+
+def test_the_rough_path_lets_a_robot_inside_its_radius_leave_as_the_path_check_does() -> None:
+    # office-train-10520: a thin obstacle's padding (a filled disc) grew round the robot, with a wall
+    # on its other side. 0.2 m ahead (station 1) it is still closer than its radius whichever way it
+    # goes, so a rough path that wants the radius from station 1 on is blocked: no plan, for good.
+    ref = ReferenceLine.from_waypoints(np.column_stack([np.linspace(0.0, 12.0, 13), np.zeros(13)]))
+    cfg = LocalPlannerConfig(radius=0.2, buffer=0.1)
+    g = np.mgrid[-0.2:0.201:0.02, -0.2:0.201:0.02].reshape(2, -1).T
+    disc = g[np.hypot(*g.T) <= 0.2] + [0.0, -0.33]  # its edge 0.13 m from the robot's centre
+    wall = np.column_stack([np.arange(-1.0, 3.0, 0.02), np.full(200, 0.24)])
+    pts = np.vstack([disc, wall])
+    field = PointClearance(pts)
+    c_start = float(field.clearance(np.zeros((1, 2)))[0])
+    assert c_start < cfg.radius
+    ahead = field.clearance(np.column_stack([np.full(5, 0.2), np.linspace(-0.1, 0.04, 5)]))
+    assert np.all(ahead < cfg.radius)  # station 1 is inside the radius across the free lane
+    plan = LocalPlanner(ref, cfg).plan(start_pose(ref), pts)
+    assert plan.status in ("ok", "stitched", "fallback_rough"), plan.message
+    xy = densify(plan.xy)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    d = np.min(np.linalg.norm(xy[:, None, :] - pts[None, :, :], axis=2), axis=1)
+    assert np.all(d >= c_start - 2e-3)  # never closer than it started
+    assert np.all(d[s > cfg.escape_m] >= cfg.radius)

@@ -245,6 +245,7 @@ class LayeredCostmap:
             )
             self._static_master[rr[0] : rr[-1] + 1] = self._static_clearance(centres).reshape(len(rr), nx)
         # --- dynamic layers in the rolling window -----------------------------------------------
+        self._pad_suspended = False
         self.window_cells = max(4, round(cfg.window_m / cfg.resolution))
         self._win_rc = np.zeros(2, dtype=np.int64)  # master (row, col) of the window's cell (0, 0)
         self.obstacles = OccupancyGrid(self.origin, (self.window_cells, self.window_cells), cfg.occupancy)
@@ -386,10 +387,27 @@ class LayeredCostmap:
         keep[0] = False
         return keep[labels] | strong
 
+    @property
+    def padding_active(self) -> bool:
+        """Is the thin-obstacle padding on (configured, and not suspended by a recovery)?"""
+        return self.config.thin_pad_m > 0 and not self._pad_suspended
+
+    def suspend_padding(self, suspended: bool) -> None:
+        """Suspend (True) or restore (False) the thin-obstacle padding, and refresh the distance field.
+
+        The padding is a guess: a lone pole *may* stand on a base the scan cannot see. Four table
+        legs are lone cells too, and their padded discs can shut the way under the table that the
+        robot fits through (corridor-train-10510). The navigator suspends the guess when it alone
+        leaves no route, and restores it further on."""
+        if bool(suspended) == self._pad_suspended:
+            return
+        self._pad_suspended = bool(suspended)
+        self._recompute_dist(None)
+
     def _thin_half_cells(self) -> int:
-        """Half side (cells) of the thin-cell neighbourhood; 0 when padding is off."""
+        """Half side (cells) of the thin-cell neighbourhood; 0 when padding is off or suspended."""
         cfg = self.config
-        if cfg.thin_pad_m <= 0:
+        if cfg.thin_pad_m <= 0 or self._pad_suspended:
             return 0
         return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
 

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from floorline.geometry.transforms import wrap_angle
+from floorline.navigation.errors import NavigationInputError
 
 RECOVERY_ORDER = ("clear", "spin", "backup", "wait")
 
@@ -85,6 +86,9 @@ class RecoveryConfig:
         max_retries: recoveries allowed without progress in between (Nav2's ``number_of_retries``: 6).
         reset_after_m: progress (m) after which the retry count starts again.
         time_limit_s: a behaviour that has not finished after this is ended (s).
+        unpad_m: when the costmap has no route to the goal while its thin-obstacle padding is on,
+            the padding (a guess of bases the sensor cannot see) is suspended until the robot has
+            driven this far (m) from where that happened; 0: never.
     """
 
     clear_keep_radius_m: float = 1.0
@@ -96,6 +100,13 @@ class RecoveryConfig:
     max_retries: int = 8
     reset_after_m: float = 2.0
     time_limit_s: float = 12.0
+    unpad_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.unpad_m) and self.unpad_m >= 0):
+            raise NavigationInputError(
+                f"must be a finite number >= 0, got {self.unpad_m!r}", field="recovery.unpad_m"
+            )
 
 
 class Behavior(abc.ABC):

@@ -49,6 +49,9 @@ from floorline.planning.local_planner import LocalPlan, LocalPlanner, LocalPlann
 from floorline.planning.reference_line import ReferenceLine
 from floorline.rig import RigConfig
 
+#: The recovery cause of a costmap without a route to the goal.
+NO_ROUTE = "no route to the goal on the costmap"
+
 
 @dataclass(frozen=True)
 class StackConfig:
@@ -65,6 +68,9 @@ class StackConfig:
             room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
         escape_ahead_m: the stretch of the tracked path (m) whose clearance the speed regulation may
             use instead of the robot's own, when that stretch leads away (``_regulation_clearance``).
+        escape_speed_mps: when even that stretch is inside the stop distance but leads away (every
+            point of it farther from the obstacles than the robot is now), the robot creeps out at
+            this speed (m/s) instead of standing (``_leads_away``).
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
@@ -78,12 +84,19 @@ class StackConfig:
     lookahead_m: float = 4.0
     preferred_buffer_m: float = 0.2
     escape_ahead_m: float = 0.3
+    escape_speed_mps: float = 0.1
     costmap: CostmapConfig | None = None
     replanner: CostmapPlannerConfig = field(default_factory=CostmapPlannerConfig)
     progress: ProgressConfig = field(default_factory=ProgressConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     planner: LocalPlannerConfig | None = None
     controller: LQRConfig | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("escape_ahead_m", "escape_speed_mps"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise NavigationInputError(f"must be a finite number >= 0, got {v!r}", field=f"stack.{name}")
 
 
 @dataclass(frozen=True)
@@ -174,6 +187,7 @@ class NavigationStack:
         self._track: TrackPath | None = None
         self._behavior: Behavior | None = None
         self._behavior_cause = ""
+        self._unpad_xy: NDArray[np.float64] | None = None  # where the padding was suspended
         self._last_replan_t = -math.inf
         self._last_check_t = -math.inf
         self._speed = 0.0
@@ -244,6 +258,7 @@ class NavigationStack:
             self._event(t, "arrived", "within the goal tolerance")
             return self._finish(Command(0.0, 0.0), t_start, t_cost, 0.0, 0.0, False)
         self.recovery.note_pose(pose)
+        self._restore_padding(pose, t)
 
         if self.state == "recovering":
             cmd = self.control(pose, t)
@@ -273,7 +288,7 @@ class NavigationStack:
                     self._stuck = 0
                 else:
                     replan_ms = 1e3 * (time.perf_counter() - t_r)
-                    self._start_recovery(pose, t, "no route to the goal on the costmap")
+                    self._start_recovery(pose, t, NO_ROUTE)
                     cmd = self.control(pose, t)
                     return self._finish(cmd, t_start, t_cost, replan_ms, 0.0, False)
         replan_ms = 1e3 * (time.perf_counter() - t_r)
@@ -321,6 +336,12 @@ class NavigationStack:
             self._track = None
             self._event(t, "abort", cause, self.abort_reason)
             return
+        if cause == NO_ROUTE and self.config.recovery.unpad_m > 0 and self.costmap.padding_active:
+            self.costmap.suspend_padding(True)
+            self._unpad_xy = np.asarray(pose[:2], dtype=float).copy()
+            self._event(
+                t, "recovery", cause, f"thin padding suspended for {self.config.recovery.unpad_m:g} m"
+            )
         name = self.recovery.next_step()
         self._behavior_cause = cause
         if name == "backup" and not self._space_behind(pose):
@@ -338,6 +359,15 @@ class NavigationStack:
         self._track = None
         self._event(t, "recovery", cause, name)
 
+    def _restore_padding(self, pose: NDArray[np.float64], t: float) -> None:
+        """Restore the thin-obstacle padding once the robot is ``unpad_m`` from where it was suspended."""
+        if self._unpad_xy is None:
+            return
+        if float(np.hypot(*(pose[:2] - self._unpad_xy))) >= self.config.recovery.unpad_m:
+            self.costmap.suspend_padding(False)
+            self._unpad_xy = None
+            self._event(t, "padding_restored", NO_ROUTE, f"{self.config.recovery.unpad_m:g} m on")
+
     def _end_recovery(self, pose: NDArray[np.float64], t: float) -> None:
         self._behavior = None
         self.state = "navigating"
@@ -346,7 +376,7 @@ class NavigationStack:
         self.planner.reset()
         if not self.replan(pose, t, f"after recovery ({self._behavior_cause})"):
             # No route after this recovery either: the next recovery starts at once.
-            self._start_recovery(pose, t, "no route to the goal on the costmap")
+            self._start_recovery(pose, t, NO_ROUTE)
 
     def _space_behind(self, pose: NDArray[np.float64]) -> bool:
         """May the robot back up ``backup_m``? Every point of the way back must keep the robot's centre
@@ -387,7 +417,13 @@ class NavigationStack:
             return Command(0.0, 0.0 if abs(self._heading_err) < 0.05 else w)
         dist_goal = float(np.hypot(*(pose[:2] - self.goal)))
         clear = self._regulation_clearance(pose, self._track)
-        v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
+        if clear <= self.controller.config.limits.stop_clearance_m and self._leads_away(pose, self._track):
+            # creep out: the stretch is checked to get no closer, so the clearance ramp (which would
+            # hold 0 m/s here) gives way to the escape speed; curvature, goal and heading limits stay
+            v, w = self.controller.command(pose, self._track, clearance_m=math.inf, dist_to_goal_m=dist_goal)
+            v = min(v, self.config.escape_speed_mps)
+        else:
+            v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
         self._speed = v
         return Command(float(v), float(w))
 
@@ -411,6 +447,26 @@ class NavigationStack:
         if not ahead.any():
             return now
         return max(now, float(np.min(self.costmap.clearance(xy[ahead]))))
+
+    def _leads_away(self, pose: NDArray[np.float64], track: TrackPath) -> bool:
+        """Does the tracked path's next ``escape_ahead_m`` lead away from the obstacles? Every point of
+        it, sampled every 2 cm, is no nearer than the robot is now, and its end is at least a cell's
+        quarter farther still.
+
+        A robot deep inside the stop distance (a thin obstacle's padding, grown around it after it
+        came there: office-train-10520 stood 80 s so, 1 cm short of the stop clearance 0.3 m ahead)
+        has no stretch outside that distance to read. The local planner lets such a robot keep its own
+        clearance over its plan's first metres and no less, so a path that leads away is the way out."""
+        now = float(self.costmap.clearance(pose[:2])[0])
+        xy = np.column_stack([track.x, track.y])
+        i = int(np.argmin(np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1])))
+        s_q = track.s[i] + np.arange(1, round(self.config.escape_ahead_m / 0.02) + 1) * 0.02
+        s_q = s_q[s_q <= track.s[-1] + 1e-9]
+        if len(s_q) == 0:
+            return False
+        q = np.column_stack([np.interp(s_q, track.s, track.x), np.interp(s_q, track.s, track.y)])
+        c = self.costmap.clearance(q)
+        return bool(np.all(c >= now - 1e-4) and c[-1] >= now + 0.25 * self.costmap.resolution)
 
     def _reference_heading_error(self, pose: NDArray[np.float64]) -> float:
         """Robot yaw minus the reference line's heading at the robot's station (rad, wrapped)."""

@@ -164,6 +164,10 @@ class SegmenterPerception(Perception):
     thin_pad_m = 0.22
     thin_wall_m = 0.10
     thin_window_m = 0.65
+    #: Least weight of a confident-looking obstacle ray, in [0, 1): the weight becomes
+    #: ``floor + (1 − floor)·w``. The rows above a *low* obstacle (a lamp's or coat stand's 3 cm base
+    #: disc) are floor again, so ``w`` alone nearly silences it.
+    confidence_floor = 0.0
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
@@ -205,6 +209,10 @@ class SegmenterPerception(Perception):
         idx = np.clip(r[:, None] - o - np.arange(k)[None, :], 0, h - 1)
         tau = self.floor_threshold
         weight = np.clip((tau - prob[idx, cols[:, None]].mean(axis=1)) / tau, 0.0, 1.0)
+        floor = float(self.confidence_floor)
+        if not 0.0 <= floor < 1.0:
+            raise PerceptionInputError(f"must lie in [0, 1), got {floor!r}", field="confidence_floor")
+        weight = floor + (1.0 - floor) * weight
         return np.where(np.asarray(rays.is_obstacle) & np.asarray(has)[cols], weight, 1.0)
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:

@@ -48,15 +48,17 @@ def _expand(free: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray
 def lateral_bounds(
     grid: LateralGrid,
     rough: RoughPath,
-    radius: float,
+    radius: float | np.ndarray,
     buffer: float,
     half_width: float | None = None,
 ) -> LateralBounds:
-    """Bounds ``(l_min, l_max)`` per station around ``rough`` (see module docstring)."""
+    """Bounds ``(l_min, l_max)`` per station around ``rough`` (see module docstring); ``radius`` [m]
+    is one number or one per station (n,)."""
     n, _ = grid.clearance.shape
     idx = rough.index
-    free_b = grid.clearance >= radius + buffer
-    free_r = grid.clearance >= radius
+    r = np.broadcast_to(np.asarray(radius, dtype=float), (n,))[:, None]
+    free_b = grid.clearance >= r + buffer
+    free_r = grid.clearance >= r
     rows = np.arange(n)
     use_r = ~free_b[rows, idx]
     free = np.where(use_r[:, None], free_r, free_b)

@@ -357,11 +357,16 @@ class LocalPlanner:
             max_range=max(c.d0, c.radius + c.buffer) + c.lateral_step,
             free_beyond_s=self.ref.length + c.radius,
         )
-        rough = rough_path(grid, init[0], self._rough_cfg)
+        # The same escape as _path_clear: a robot already closer than the threshold may keep its own
+        # clearance, no less, over the first escape_m; otherwise station 1 is infeasible for it and
+        # the rough path is "blocked" however the way out leads.
+        need = np.full(self.n, c.radius + c.margin)
+        if c_robot < c.radius + c.margin:
+            need[stations - stations[0] <= c.escape_m] = min(c.radius + c.margin, c_robot - 1e-3)
+        rough = rough_path(grid, init[0], self._rough_cfg, need)
         t2 = time.perf_counter()
         # Preferred clearance radius + buffer where there is room, radius + margin in gaps.
-        bnds = lateral_bounds(grid, rough, c.radius + c.margin, max(c.buffer - c.margin, 0.0),
-                              c.corridor_half_width)  # fmt: skip
+        bnds = lateral_bounds(grid, rough, need, max(c.buffer - c.margin, 0.0), c.corridor_half_width)
         t3 = time.perf_counter()
         rough_t = (stations, rough.l)
         bounds_t = self._pin_goal(stations, s0, bnds.l_min, bnds.l_max)

@@ -148,14 +148,21 @@ def lateral_samples(config: RoughPathConfig) -> np.ndarray:
     return np.arange(-k, k + 1) * config.dl
 
 
-def rough_path(grid: LateralGrid, l_start: float, config: RoughPathConfig) -> RoughPath:
-    """Dynamic programming over the grid from ``l_start`` at station 0 (Eq. 8)."""
+def rough_path(
+    grid: LateralGrid, l_start: float, config: RoughPathConfig, need: np.ndarray | None = None
+) -> RoughPath:
+    """Dynamic programming over the grid from ``l_start`` at station 0 (Eq. 8).
+
+    ``need`` (n,) [m]: the least clearance of a feasible sample per station (default ``config.radius``
+    everywhere); the local planner lowers it over a plan's first stretch for a robot that is already
+    closer than the radius, as its own path check does."""
     c = config
     n, J = grid.clearance.shape
     lg = grid.l
     d = grid.clearance
     node = c.w1 * np.abs(lg)[None, :] + c.w2 * np.maximum(-d, -c.d0)
-    node = np.where(d < c.radius, np.inf, node)
+    thr = np.full(n, c.radius) if need is None else np.asarray(need, dtype=float).reshape(n)
+    node = np.where(d < thr[:, None], np.inf, node)
     K = max(1, int(np.floor(c.max_step / c.dl + 1e-9)))
     offsets = np.arange(-K, K + 1)
     edge = c.w3 * np.abs(offsets) * c.dl
