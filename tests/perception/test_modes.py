@@ -74,8 +74,9 @@ def test_stricter_threshold_ends_the_ray_at_the_leg_with_a_weight_from_the_margi
     # the ray ends where the leg meets the floor: the floor point of the last floor row (closed form
     # of the back-projection), to within a row's footprint on the floor
     np.testing.assert_allclose(obs.rays.dist[leg], _foot_distance(rig), atol=0.02)
-    # the confidence weight over the leg's rows: (τ − P) / τ
-    np.testing.assert_allclose(obs.weights[leg], (0.8 - LEG_P) / 0.8, atol=1e-6)
+    # the confidence weight over the leg's rows: (τ − P) / τ, lifted by the floor f: f + (1 − f)·w
+    f = SegmenterPerception.confidence_floor
+    np.testing.assert_allclose(obs.weights[leg], f + (1 - f) * (0.8 - LEG_P) / 0.8, atol=1e-6)
 
 
 def test_threshold_one_half_keeps_the_original_weight_formula() -> None:
@@ -85,7 +86,37 @@ def test_threshold_one_half_keeps_the_original_weight_formula() -> None:
     np.testing.assert_array_equal(default.rays.dist, half.rays.dist)
     np.testing.assert_array_equal(default.weights, half.weights)
     wall = default.rays.is_obstacle
-    np.testing.assert_allclose(default.weights[wall], np.clip(2 * (1 - 0.01) - 1, 0, 1), atol=1e-6)
+    f = SegmenterPerception.confidence_floor
+    np.testing.assert_allclose(
+        default.weights[wall], f + (1 - f) * np.clip(2 * (1 - 0.01) - 1, 0, 1), atol=1e-6
+    )
+
+
+@pytest.mark.parametrize("floor", [0.0, 0.5, 0.9])
+def test_the_weight_floor_lifts_every_obstacle_ray_and_leaves_free_rays_at_one(floor: float) -> None:
+    rig = RigConfig()
+    seg = FakeSegmenter(rig)
+    plain = SegmenterPerception(rig, seg, name="model", floor_threshold=0.8, column_step=1)
+    plain.confidence_floor = 0.0
+    lifted = SegmenterPerception(rig, seg, name="model", floor_threshold=0.8, column_step=1)
+    lifted.confidence_floor = floor
+    src = FrameSource(seg.h, seg.w)
+    a, b = plain.observe(src, np.zeros(3)), lifted.observe(src, np.zeros(3))
+    obstacle = a.rays.is_obstacle
+    assert obstacle.any() and (~obstacle).any()
+    np.testing.assert_allclose(b.weights[obstacle], floor + (1 - floor) * a.weights[obstacle], atol=1e-12)
+    assert np.all(b.weights[~obstacle] == 1.0)
+    assert np.all(b.weights[obstacle] >= floor)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
+def test_a_weight_floor_outside_zero_to_one_is_refused(bad: float) -> None:
+    rig = RigConfig()
+    seg = FakeSegmenter(rig)
+    p = SegmenterPerception(rig, seg, name="model", floor_threshold=0.8, column_step=1)
+    p.confidence_floor = bad
+    with pytest.raises(PerceptionInputError, match="confidence_floor"):
+        p.observe(FrameSource(seg.h, seg.w), np.zeros(3))
 
 
 @pytest.mark.parametrize("tau", [0.0, 1.0, -0.2, 1.5, float("nan")])

@@ -164,10 +164,14 @@ class SegmenterPerception(Perception):
     thin_pad_m = 0.22
     thin_wall_m = 0.10
     thin_window_m = 0.65
-    #: Least weight of a confident-looking obstacle ray, in [0, 1): the weight becomes
-    #: ``floor + (1 − floor)·w``. The rows above a *low* obstacle (a lamp's or coat stand's 3 cm base
-    #: disc) are floor again, so ``w`` alone nearly silences it.
-    confidence_floor = 0.0
+    #: Least weight of an obstacle ray, in [0, 1): the weight becomes ``floor + (1 − floor)·w``. The
+    #: rows above a *low* obstacle (a coat stand's or lamp's 3 cm base disc) are floor again, so ``w``
+    #: alone nearly silenced it: probed on train-split worlds, the network marked a coat stand's base
+    #: in 10–20 columns a frame for 3 s at weights 0.1–0.6, and its cells never became credible.
+    #: Chosen on 24 train-split worlds (benchmarks/choose_camera_costmap.py ``--sweep r11``, seeds
+    #: 10600–10623): floor 0.5 reached 12/24 with 12 collisions, round 10's weighting (floor 0) 9/24
+    #: with 14, no weighting 11/24 with 13.
+    confidence_floor = 0.5
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
