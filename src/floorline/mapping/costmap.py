@@ -24,8 +24,11 @@ extent of the prior map):
    whose base lies below the scan plane and reaches farther than the pole. Such cells count as
    discs of ``thin_pad_m``: their distance field is ``max(d_thin − thin_pad_m, 0)``. A cell within
    ``thin_wall_m`` of the static layer's walls is a wall the scan sees, not a pole: a wall met at a
-   grazing angle returns sparse, lone hits, and padding them would narrow every corridor. A camera
-   sees the floor junction, the base itself, so camera modes leave this off.
+   grazing angle returns sparse, lone hits, and padding them would narrow every corridor. The
+   camera modes pad as well since round 9: a lone cell there is most often a pole the network saw,
+   while the base beside it is missed in some columns.
+   The padding is a guess, and four table legs are lone cells too: when it alone leaves no route, the
+   navigator's recovery suspends it (:meth:`LayeredCostmap.suspend_padding`) for a stretch.
 5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
