@@ -262,3 +262,28 @@ def test_the_rough_path_lets_a_robot_inside_its_radius_leave_as_the_path_check_d
     d = np.min(np.linalg.norm(xy[:, None, :] - pts[None, :, :], axis=2), axis=1)
     assert np.all(d >= c_start - 2e-3)  # never closer than it started
     assert np.all(d[s > cfg.escape_m] >= cfg.radius)
+
+
+def test_a_robot_inside_its_radius_is_let_out_but_never_lingers_at_its_own_clearance() -> None:
+    # A long wall 0.15 m to the robot's right, the reference along it. A threshold held flat at the
+    # robot's own clearance lets each plan run parallel to the wall, and the robot, tracking a little
+    # inwards each cycle, slides closer and closer. The threshold ramps instead: out to the radius
+    # within escape_m. (No buffer: with one, the bounds keep radius + buffer where there is room
+    # and hide the threshold.)
+    ref = ReferenceLine.from_waypoints(np.column_stack([np.linspace(0.0, 12.0, 13), np.zeros(13)]))
+    cfg = LocalPlannerConfig(radius=0.2, buffer=0.0)
+    wall = np.column_stack([np.arange(-1.0, 12.0, 0.02), np.full(650, -0.15)])
+    plan = LocalPlanner(ref, cfg).plan(start_pose(ref), wall)
+    assert plan.status in ("ok", "stitched", "fallback_rough"), plan.message
+    c0 = 0.15
+    d_st = np.min(np.abs(plan.xy[:, 1][:, None] - wall[None, :1, 1]), axis=1)  # distance to the wall line
+    s = plan.s - plan.s[0]
+    ramp = np.minimum(cfg.radius, c0 + (cfg.radius - c0) * np.clip(s / cfg.escape_m, 0.0, 1.0))
+    assert np.all(d_st >= ramp - 2e-3)
+    assert np.all(d_st[s >= cfg.escape_m] >= cfg.radius - 1e-6)
+    # and the QP was never offered the wall's own distance past the start: each station's lower
+    # bound keeps the ramp (a flat threshold offers l = 0, 0.15 m from the wall, over 0.5 m)
+    l_min, _ = plan.bounds
+    st = plan.s[0] + np.arange(len(l_min)) * cfg.ds
+    need = np.minimum(cfg.radius, c0 + (cfg.radius - c0) * np.clip((st - st[0]) / cfg.escape_m, 0.0, 1.0))
+    assert np.all((c0 + l_min)[1:] >= need[1:] - 1e-3)

@@ -357,12 +357,17 @@ class LocalPlanner:
             max_range=max(c.d0, c.radius + c.buffer) + c.lateral_step,
             free_beyond_s=self.ref.length + c.radius,
         )
-        # The same escape as _path_clear: a robot already closer than the threshold may keep its own
-        # clearance, no less, over the first escape_m; otherwise station 1 is infeasible for it and
-        # the rough path is "blocked" however the way out leads.
-        need = np.full(self.n, c.radius + c.margin)
-        if c_robot < c.radius + c.margin:
-            need[stations - stations[0] <= c.escape_m] = min(c.radius + c.margin, c_robot - 1e-3)
+        # A robot already closer than the threshold must be let out: with the full threshold from
+        # station 1 on, a robot with a wall on its other side finds every sample there infeasible and
+        # the rough path is "blocked" however the way out leads. It may not linger, though: the
+        # threshold ramps from its own clearance up to the full one over escape_m, so every plan leads
+        # away. (A flat threshold at its own clearance, tried first, let a robot slide along a padded
+        # lamp a millimetre closer each cycle until it touched the base: corridor-test-28058.)
+        full = c.radius + c.margin
+        need = np.full(self.n, full)
+        if c_robot < full:
+            frac = np.clip((stations - stations[0]) / max(c.escape_m, 1e-9), 0.0, 1.0)
+            need = np.minimum(full, c_robot - 1e-3 + frac * (full - c_robot + 1e-3))
         rough = rough_path(grid, init[0], self._rough_cfg, need)
         t2 = time.perf_counter()
         # Preferred clearance radius + buffer where there is room, radius + margin in gaps.
