@@ -68,9 +68,9 @@ class StackConfig:
             room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
         escape_ahead_m: the stretch of the tracked path (m) whose clearance the speed regulation may
             use instead of the robot's own, when that stretch leads away (``_regulation_clearance``).
-        escape_speed_mps: when even that stretch is inside the stop distance but leads away (every
-            point of it farther from the obstacles than the robot is now), the robot creeps out at
-            this speed (m/s) instead of standing (``_leads_away``).
+        escape_speed_mps: when even that stretch is inside the stop distance but leads away (no
+            point of it nearer the obstacles than the robot is now, its end farther), the robot
+            creeps out at this speed (m/s) instead of standing (``_leads_away``).
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
@@ -455,8 +455,9 @@ class NavigationStack:
 
         A robot deep inside the stop distance (a thin obstacle's padding, grown around it after it
         came there: office-train-10520 stood 80 s so, 1 cm short of the stop clearance 0.3 m ahead)
-        has no stretch outside that distance to read. The local planner lets such a robot keep its own
-        clearance over its plan's first metres and no less, so a path that leads away is the way out."""
+        has no stretch outside that distance to read. The local planner lets such a robot out along
+        plans whose clearance grows back to the radius over their first 0.5 m, so a path that leads
+        away is the way out."""
         now = float(self.costmap.clearance(pose[:2])[0])
         xy = np.column_stack([track.x, track.y])
         i = int(np.argmin(np.hypot(xy[:, 0] - pose[0], xy[:, 1] - pose[1])))

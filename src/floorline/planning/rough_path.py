@@ -154,8 +154,8 @@ def rough_path(
     """Dynamic programming over the grid from ``l_start`` at station 0 (Eq. 8).
 
     ``need`` (n,) [m]: the least clearance of a feasible sample per station (default ``config.radius``
-    everywhere); the local planner lowers it over a plan's first stretch for a robot that is already
-    closer than the radius, as its own path check does."""
+    everywhere); for a robot already closer than the radius, the local planner ramps it from the
+    robot's own clearance up to the radius over a plan's first stretch."""
     c = config
     n, J = grid.clearance.shape
     lg = grid.l
