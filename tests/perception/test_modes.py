@@ -144,3 +144,11 @@ def test_threshold_needs_a_segmenter_that_reports_its_confidence() -> None:
     with pytest.raises(PerceptionInputError, match=r"floor_threshold.*MaskOnly"):
         SegmenterPerception(RigConfig(), MaskOnly(), name="classic", floor_threshold=0.8)
     SegmenterPerception(RigConfig(), MaskOnly(), name="classic", floor_threshold=0.5)  # the argmax: fine
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
+def test_a_weight_floor_outside_zero_to_one_is_refused_at_construction(bad: float) -> None:
+    with pytest.raises(PerceptionInputError, match="confidence_floor"):
+        SegmenterPerception(RigConfig(), FakeSegmenter(RigConfig()), name="model", confidence_floor=bad)
+    ok = SegmenterPerception(RigConfig(), FakeSegmenter(RigConfig()), name="model", confidence_floor=0.25)
+    assert ok.confidence_floor == 0.25

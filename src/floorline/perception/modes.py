@@ -175,8 +175,17 @@ class SegmenterPerception(Perception):
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
-                 floor_threshold: float | None = None, **kw: Any) -> None:  # fmt: skip
+                 floor_threshold: float | None = None, confidence_floor: float | None = None,
+                 **kw: Any) -> None:  # fmt: skip
         super().__init__(rig, **kw)
+        if confidence_floor is not None:
+            # checked here, not only per frame: the episode runner turns a perception error into a
+            # skipped frame, so a bad floor found at observe time would blind the robot quietly
+            if not 0.0 <= float(confidence_floor) < 1.0:
+                raise PerceptionInputError(
+                    f"must lie in [0, 1), got {confidence_floor!r}", field="confidence_floor"
+                )
+            self.confidence_floor = float(confidence_floor)
         if floor_threshold is not None:
             if not 0.0 < float(floor_threshold) < 1.0:
                 raise PerceptionInputError(
