@@ -39,6 +39,12 @@ SWEEPS = {
     "r11": (("weighted (round 10)", {}),
             ("weight floor 0.5", {"confidence_floor": 0.5}),
             ("unweighted", {"confidence_weighting": False})),
+    # round 12: a thin pole's cells sank to l_min while the network saw it, cleared by the rays that
+    # end one cell behind it or pass beside it (probed on train worlds 10606, 10613, 10618); the band
+    # before a camera junction (mapping.occupancy) leaves them uncleared
+    "r12": (("round 11 (clearing to the end cell)", {}),
+            ("band 2 rows, guard 1 cell", {"end_band_rows": 2.0}),
+            ("band 6 rows, guard 1 cell", {"end_band_rows": 6.0})),
 }  # fmt: skip
 
 

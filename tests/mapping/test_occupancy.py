@@ -214,3 +214,108 @@ def test_bad_config_is_an_input_error():
         OccupancyConfig(k_hit=0)
     with pytest.raises(MappingInputError, match="threshold_prob"):
         OccupancyConfig(threshold_prob=0.3)
+
+
+def _rays(cam, ends, obstacle, band=None) -> FrameObstacles:
+    cam = np.asarray(cam, dtype=float)
+    ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+    return FrameObstacles(
+        camera_xy=cam,
+        end_xy=ends,
+        is_obstacle=np.asarray(obstacle, dtype=bool),
+        dist=np.hypot(*(ends - cam).T),
+        near_dist=np.zeros(len(ends)),
+        columns=np.arange(len(ends)),
+        max_range_m=5.0,
+        end_band_m=None if band is None else np.asarray(band, dtype=float),
+    )
+
+
+def test_the_band_before_a_camera_junction_is_not_cleared():
+    """A camera ray with ``end_band_m`` leaves the cells within the band before its end untouched;
+    the same ray without a band (a lidar's) clears every cell up to its end."""
+    cfg = OccupancyConfig(hit_guard_cells=0)
+    end = [2.025, 0.025]  # a cell centre, 40 cells along +x from the camera's cell
+    with_band, without = grid(cfg), grid(cfg)
+    for g in (with_band, without):
+        g.logodds[:] = 1.0
+    with_band.update(_rays([0.025, 0.025], [end], [True], band=[0.2]))
+    without.update(_rays([0.025, 0.025], [end], [True]))
+    xs = 2.025 - 0.05 * np.arange(1, 8)  # the cells 1..7 before the end
+    r, c = with_band.cell_of(np.column_stack([xs, np.full(7, 0.025)]))
+    dec = cfg.k_miss / 2.0
+    # 0.2 m = 4 cells: offsets 1–3 lie strictly within the band, 4 and beyond are cleared
+    np.testing.assert_allclose(with_band.logodds[r, c], [1, 1, 1, 1 - dec, 1 - dec, 1 - dec, 1 - dec])
+    np.testing.assert_allclose(without.logodds[r, c], 1 - dec)
+    re, ce = with_band.cell_of([end])
+    assert math.isclose(with_band.logodds[re[0], ce[0]], 1.0 + cfg.k_hit / 2.0)
+
+
+def test_a_thin_obstacle_whose_hit_jitters_between_two_cells_becomes_credible():
+    """A pole on the boundary of cells A and B: its junction falls in A, then B, then A...; a ray that
+    grazes it passes through the other cell to the floor behind. With the hit guard (camera frames) each
+    cell keeps what its hits added, in closed form; clearing up to the end cell (lidar frames), the
+    grazing ray takes more than the hit adds, and the pole never becomes credible."""
+    cfg = OccupancyConfig()
+    cam = [0.025, 0.025]
+    a, b = [2.025, 0.025], [2.025, 0.075]  # adjacent cells across the rays
+    # free rays through A and through B, ending 5 cells behind the pole (stronger than the hit)
+    graze_a, graze_b = [2.275, 0.025], [2.275, 0.025 + 0.05 * 2.25 / 2.0]
+
+    def frames(band):
+        on_a = _rays(cam, [a, graze_b], [True, False], None if band is None else [0.0, 0.0])
+        on_b = _rays(cam, [b, graze_a], [True, False], None if band is None else [0.0, 0.0])
+        return on_a, on_b
+
+    guarded, plain = grid(cfg), grid(cfg)
+    for g, band in ((guarded, 0.0), (plain, None)):
+        on_a, on_b = frames(band)
+        for _ in range(10):
+            g.update(on_a)
+            g.update(on_b)
+    ra, ca = guarded.cell_of([a])
+    rb, cb = guarded.cell_of([b])
+    assert math.isclose(guarded.logodds[ra[0], ca[0]], 10 * cfg.k_hit / 2.0)
+    assert math.isclose(guarded.logodds[rb[0], cb[0]], 10 * cfg.k_hit / math.hypot(2.0, 0.05))
+    assert guarded.credible_mask()[ra[0], ca[0]] and guarded.credible_mask()[rb[0], cb[0]]
+    assert not plain.credible_mask()[ra[0], ca[0]] and not plain.credible_mask()[rb[0], cb[0]]
+    assert plain.logodds[ra[0], ca[0]] < 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 10_000),
+    st.integers(1, 60),
+    st.sampled_from([None, 0.0, 0.3]),
+    st.integers(0, 2),
+)
+def test_numpy_and_numba_kernels_give_the_same_map(seed, n, band_scale, guard):
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(seed)
+    cfg = OccupancyConfig(hit_guard_cells=guard)
+    cam = rng.uniform([0.0, -1.0], [1.0, 1.0])
+    ends = cam + rng.uniform(0.2, 5.5, n)[:, None] * np.column_stack(
+        [np.cos(a := rng.uniform(-1.2, 1.2, n)), np.sin(a)]
+    )
+    obstacle = rng.random(n) < 0.6
+    band = None if band_scale is None else band_scale * rng.random(n) * obstacle
+    frame = _rays(cam, ends, obstacle, band)
+    frame = FrameObstacles(frame.camera_xy, frame.end_xy, frame.is_obstacle, frame.dist,
+                           rng.uniform(0.0, 0.8, n), frame.columns, 5.0, frame.end_band_m)  # fmt: skip
+    w = rng.uniform(0.0, 1.0, n)
+    maps = []
+    for kernel in ("numpy", "numba"):
+        g = grid(cfg)
+        g.logodds[:] = rng.uniform(-2.0, 3.5, g.shape) if not maps else maps[0][2]
+        start = g.logodds.copy()
+        g.update(frame, w, kernel=kernel)
+        g.update(frame, w, kernel=kernel)
+        maps.append((g.logodds.copy(), g.observed.copy(), start))
+    np.testing.assert_allclose(maps[0][0], maps[1][0], atol=1e-12)
+    assert np.array_equal(maps[0][1], maps[1][1])
+
+
+def test_a_bad_hit_guard_is_an_input_error():
+    for bad in (-1, 1.5, True):
+        with pytest.raises(MappingInputError, match="hit_guard_cells"):
+            OccupancyConfig(hit_guard_cells=bad)

@@ -115,3 +115,40 @@ def test_overhang_height_must_be_below_the_camera() -> None:
     mask = synthetic_mask(RIG, POSE, wall_x=3.0)
     with pytest.raises(InputError, match="overhang_height_m"):
         frame_obstacles(mask, RIG, POSE, overhang_height_m=RIG.camera.height_m)
+
+
+@pytest.mark.parametrize("rows", [2.0, 6.0])
+def test_end_band_is_how_much_nearer_the_junction_lies_rows_lower(rows: float) -> None:
+    """Independent truth: the band's near end, projected into the camera, lies ``rows`` rows below the
+    junction; and for a level view it is about ``e·d²/(f·h)`` (the row-to-range derivative)."""
+    mask = synthetic_mask(RIG, POSE, wall_x=3.0)
+    fo = frame_obstacles(mask, RIG, POSE, max_range_m=5.0, end_band_rows=rows)
+    obs = fo.is_obstacle
+    assert fo.end_band_m is not None and obs.any()
+    assert np.all(fo.end_band_m[~obs] == 0.0) and np.all(fo.end_band_m[obs] > 0)
+    T = pose2d_to_T(POSE) @ RIG.camera.T_base_optical()
+    unit = (fo.end_xy[obs] - fo.camera_xy) / fo.dist[obs, None]
+    near_pt = fo.camera_xy + (fo.dist[obs] - fo.end_band_m[obs])[:, None] * unit
+    cam = RIG.camera.model()
+
+    def rows_of(xy: np.ndarray) -> np.ndarray:
+        world = np.column_stack([xy, np.zeros(len(xy)), np.ones(len(xy))])
+        uv, ok = cam.project((np.linalg.inv(T) @ world.T).T[:, :3])
+        assert ok.all()
+        return uv[:, 1]
+
+    # within 5 %: under a tilted camera one column's floor points do not lie exactly on one horizontal
+    # ray, and the band is measured along the junction's ray
+    np.testing.assert_allclose(rows_of(near_pt) - rows_of(fo.end_xy[obs]), rows, atol=0.05 * rows)
+    # first order for a level camera: e·d²/(f·h); the 20° tilt changes it by tens of percent, not more
+    h = RIG.camera.T_base_optical()[2, 3]
+    approx = rows * fo.dist[obs] ** 2 / (RIG.camera.fy * h)
+    assert np.all(fo.end_band_m[obs] / approx > 0.5) and np.all(fo.end_band_m[obs] / approx < 2.0)
+
+
+def test_no_band_without_rows_and_bad_rows_are_input_errors() -> None:
+    mask = synthetic_mask(RIG, POSE, wall_x=3.0)
+    assert frame_obstacles(mask, RIG, POSE).end_band_m is None
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(InputError, match="end_band_rows"):
+            frame_obstacles(mask, RIG, POSE, end_band_rows=bad)

@@ -18,6 +18,23 @@ and no decrement this frame (a hit wins, as in OctoMap); every other traversed c
 the camera's cell must not count as 80 observations of it). Cells nearer than a column's visible floor
 (the blind zone under the camera) are not cleared. Values are clamped to [l_min, l_max].
 
+**The band before a camera junction.** A lidar's return is exact to a centimetre; a segmenter's junction
+is not: its row is off by a pixel or two, and a thin pole's junction falls in a different cell from
+frame to frame, while the columns beside the pole pass through the pole's 5 cm cell to the floor
+behind. With clearing up to the end cell, each frame clears whichever of the pole's cells it did not
+hit, and they sink to ``l_min`` however often the network sees the pole (probed on train-split worlds:
+a coat stand's cells stayed at −1.6 with 30–60 rays a frame ending on it, until the robot touched it).
+So for frames that give ``end_band_m`` (the camera's; see ``frame_obstacles``' ``end_band_rows``):
+
+- an obstacle ray leaves untouched every traversed cell whose centre lies within ``end_band_m / res``
+  cells of its end cell: Thrun, Burgard and Fox's inverse range sensor model, in which the cells
+  within the sensor's depth uncertainty before a hit are no evidence of free space;
+- no cell within ``hit_guard_cells`` (Chebyshev, in cells) of a cell hit in the same frame is cleared
+  by that frame: the cell-level jitter of the hits.
+
+A cell is cleared as before once the frame has no hit near it. Frames without ``end_band_m`` (the
+lidar's) clear up to the end cell.
+
 Numbers with the defaults (K1 = 0.4, K2 = 0.5, min_dist 0.5 m, threshold 0.7 → L_th = 0.847):
 one sighting adds at most 0.4/0.5 = 0.8 < L_th, so a single spurious obstacle never becomes credible;
 a saturated cell (3.5) seen through by rays of length D drops below the threshold after
@@ -53,6 +70,9 @@ class OccupancyConfig:
         threshold_prob: a cell with probability above this is a credible obstacle.
         max_range_m: rays are cut here; a cut ray's end is no obstacle.
         min_dist_m: floor of ``dis`` in the increments.
+        hit_guard_cells: in frames that carry ``end_band_m``, a traversed cell within this many cells
+            (Chebyshev) of a cell hit in the same frame is not cleared by it: 1 is the hit cell's eight
+            neighbours, a junction that moves by one cell between frames.
     """
 
     resolution: float = 0.05
@@ -63,6 +83,7 @@ class OccupancyConfig:
     threshold_prob: float = 0.7
     max_range_m: float = 5.0
     min_dist_m: float = 0.5
+    hit_guard_cells: int = 1
 
     def __post_init__(self) -> None:
         checks = [
@@ -73,6 +94,8 @@ class OccupancyConfig:
             (0.5 < self.threshold_prob < 1.0, "threshold_prob", "must lie in (0.5, 1)"),
             (self.max_range_m > 0, "max_range_m", "must be positive"),
             (self.min_dist_m > 0, "min_dist_m", "must be positive"),
+            (not isinstance(self.hit_guard_cells, bool) and isinstance(self.hit_guard_cells, int)
+             and self.hit_guard_cells >= 0, "hit_guard_cells", "must be an integer >= 0"),
         ]
         for ok, name, msg in checks:
             if not ok:
@@ -217,14 +240,19 @@ class OccupancyGrid:
         near = getattr(frame, "near_dist", None)
         near = np.zeros(len(end)) if near is None else np.asarray(near, dtype=float).reshape(-1)
         w = np.ones(len(end)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
-        if not (len(end) == len(dist) == len(hit) == len(near) == len(w)):
+        band_m = getattr(frame, "end_band_m", None)
+        has_band = band_m is not None
+        band = np.zeros(len(end)) if band_m is None else np.asarray(band_m, dtype=float).reshape(-1)
+        if not (len(end) == len(dist) == len(hit) == len(near) == len(w) == len(band)):
             raise MappingInputError(
-                "end_xy, dist, is_obstacle, near_dist and weights must have one entry per ray", field="frame"
+                "end_xy, dist, is_obstacle, near_dist, end_band_m and weights must have one entry per ray",
+                field="frame",
             )
         if not np.all(np.isfinite(cam)):
             return None
         ok = np.isfinite(end).all(axis=1) & np.isfinite(dist) & np.isfinite(w)
         end, dist, hit, near, w = end[ok], dist[ok], hit[ok], near[ok], np.clip(w[ok], 0.0, 1.0)
+        band = np.where(np.isfinite(band[ok]), np.maximum(band[ok], 0.0), 0.0)
         if len(end) == 0:
             return None
         # Cut rays at the grid's own trusted range; a cut ray ends in free space.
@@ -242,11 +270,14 @@ class OccupancyGrid:
         # Blind zone: cells whose centre is nearer than the column's first visible floor stay
         # untouched; compared as squared distances in cells.
         near_c2 = np.maximum(near / self.resolution - 0.5, 0.0) ** 2
+        # The uncleared band before a camera junction (module docstring), squared cells; 0: none.
+        band_c2 = np.where(hit, (band / self.resolution) ** 2, 0.0)
+        guard = int(cfg.hit_guard_cells) if has_band else 0
         # Camera position in cell units relative to the centre of its own cell.
         cam_off = (cam - self.origin) / self.resolution - np.array([c0[0] + 0.5, r0[0] + 0.5])
         use_numba = kernel == "numba" or (kernel == "auto" and _numba_kernel() is not None)
         args = (self.logodds, self.observed, int(r0[0]), int(c0[0]), float(cam_off[1]), float(cam_off[0]),
-                r1.astype(np.int64), c1.astype(np.int64), hit, inc, dec, near_c2, float(cfg.l_min), float(cfg.l_max))  # fmt: skip
+                r1.astype(np.int64), c1.astype(np.int64), hit, inc, dec, near_c2, band_c2, guard, float(cfg.l_min), float(cfg.l_max))  # fmt: skip
         if use_numba:
             fn = _numba_kernel()
             if fn is None:
@@ -290,7 +321,7 @@ class OccupancyGrid:
 
 
 def _apply_rays_numpy(
-    logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max
+    logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, band_c2, guard, l_min, l_max
 ) -> None:  # type: ignore[no-untyped-def]
     """Vectorised reference of the per-frame update (see :meth:`OccupancyGrid.update`)."""
     ny, nx = logodds.shape
@@ -298,7 +329,8 @@ def _apply_rays_numpy(
     last = i == np.maximum(np.abs(c1 - c0), np.abs(r1 - r0))[ray]
     is_hit_cell = last & hit[ray]
     d2 = (cx - c0 - cam_dc) ** 2 + (ry - r0 - cam_dr) ** 2
-    seen = (d2 >= near_c2[ray]) | is_hit_cell
+    in_band = (cx - c1[ray]) ** 2 + (ry - r1[ray]) ** 2 < band_c2[ray]
+    seen = ((d2 >= near_c2[ray]) & ~in_band) | is_hit_cell
     keep = (ry >= 0) & (ry < ny) & (cx >= 0) & (cx < nx) & seen
     ray, cx, ry, is_hit_cell = ray[keep], cx[keep], ry[keep], is_hit_cell[keep]
     if len(ray) == 0:
@@ -313,6 +345,14 @@ def _apply_rays_numpy(
     np.maximum.at(miss_dec, local[~is_hit_cell], dec[ray[~is_hit_cell]])
     hit_any = np.zeros(wh * ww, dtype=bool)
     hit_any[local[is_hit_cell]] = True
+    if guard > 0:
+        # no clearing within ``guard`` cells of this frame's hits (a square dilation of the hit cells)
+        hg = np.zeros((wh + 2 * guard, ww + 2 * guard), dtype=bool)
+        hr, hc = np.divmod(local[is_hit_cell], ww)
+        for a in range(-guard, guard + 1):
+            for b in range(-guard, guard + 1):
+                hg[hr + guard + a, hc + guard + b] = True
+        miss_dec[hg[guard:guard + wh, guard:guard + ww].reshape(-1)] = 0.0
     delta = np.where(hit_any, hit_inc, -miss_dec).reshape(wh, ww)
     touched = np.zeros(wh * ww, dtype=bool)
     touched[local] = True
@@ -336,7 +376,7 @@ def _numba_kernel():  # type: ignore[no-untyped-def]
         return None
 
     @numba.njit(cache=True, nogil=True)
-    def apply(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, l_min, l_max):  # type: ignore[no-untyped-def]
+    def apply(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, band_c2, guard, l_min, l_max):  # type: ignore[no-untyped-def]
         ny, nx = logodds.shape
         n = len(r1)
         # Bounding box of all rays (clipped to the grid), for the per-frame scratch arrays.
@@ -376,6 +416,8 @@ def _numba_kernel():  # type: ignore[no-untyped-def]
                     d2 = (x - c0 - cam_dc) ** 2 + (y - r0 - cam_dr) ** 2
                     if d2 < near_c2[k]:
                         continue
+                    if (x - c1[k]) ** 2 + (y - r1[k]) ** 2 < band_c2[k]:
+                        continue
                 ly, lx = y - rmin, x - cmin
                 touched[ly, lx] = True
                 if end_hit:
@@ -384,6 +426,14 @@ def _numba_kernel():  # type: ignore[no-untyped-def]
                         hit_inc[ly, lx] = inc[k]
                 elif dec[k] > miss_dec[ly, lx]:
                     miss_dec[ly, lx] = dec[k]
+        if guard > 0:
+            # no clearing within ``guard`` cells of this frame's hits
+            for a in range(wh):
+                for b in range(ww):
+                    if is_hit[a, b]:
+                        for da in range(max(a - guard, 0), min(a + guard, wh - 1) + 1):
+                            for db in range(max(b - guard, 0), min(b + guard, ww - 1) + 1):
+                                miss_dec[da, db] = 0.0
         for a in range(wh):
             for b in range(ww):
                 if touched[a, b]:

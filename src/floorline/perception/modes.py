@@ -78,6 +78,10 @@ class Perception(abc.ABC):
     #: on 16 train-split worlds with ``oracle`` (benchmarks/choose_overhang_height.py): 0 reached 13/16,
     #: 0.06 m 12/16, trading one collision for four blockages by the nearer, conservative cells.
     overhang_height_m = 0.0
+    #: The boundary error (mask rows) of this sensor's junctions (``frame_obstacles``'
+    #: ``end_band_rows``): the occupancy grid does not clear the floor within that band before an
+    #: obstacle ray's end (``mapping.occupancy``, the band before a camera junction). 0: exact ends.
+    end_band_rows = 0.0
     #: Least speed (m/s) the controller's clearance regulation may leave (``SpeedLimits``); 0: none.
     #: The camera modes keep 0: on 24 train-split worlds ``model`` reached 13 arrivals without a floor
     #: and 14 with 0.1 m/s, with one collision more, inside the run-to-run spread (BENCHMARKS.md).
@@ -120,7 +124,7 @@ class Perception(abc.ABC):
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
         return frame_obstacles(
             mask, self.rig, pose, max_range_m=self.max_range_m, column_step=self.column_step,
-            overhang_height_m=self.overhang_height_m,
+            overhang_height_m=self.overhang_height_m, end_band_rows=self.end_band_rows,
         )  # fmt: skip
 
 

@@ -18,6 +18,7 @@ point of a pixel is ``o + t d``; its offset from ``o`` in the floor plane is ``t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,10 @@ class FrameObstacles:
             the robot drives up to leaves the view at the bottom; it has not gone away).
         columns: (W,) image columns the rays belong to (after subsampling).
         max_range_m: the trusted range the rays were cut at.
+        end_band_m: (W,) or None: how much nearer (m) each obstacle ray's junction may truly lie, from
+            the segmenter's row error (``frame_obstacles``' ``end_band_rows``); 0 on free rays. The
+            occupancy grid does not clear the floor within this band before an obstacle ray's end.
+            None: the end is exact (a lidar return), and the grid clears up to the end cell.
     """
 
     camera_xy: NDArray[np.float64]
@@ -55,6 +60,7 @@ class FrameObstacles:
     near_dist: NDArray[np.float64]
     columns: NDArray[np.int64]
     max_range_m: float
+    end_band_m: NDArray[np.float64] | None = None
 
     @property
     def obstacle_xy(self) -> NDArray[np.float64]:
@@ -81,6 +87,7 @@ def frame_obstacles(
     column_step: int = 1,
     undistort: bool | None = None,
     overhang_height_m: float = 0.0,
+    end_band_rows: float = 0.0,
 ) -> FrameObstacles:
     """Rays of a drivable mask (H×W uint8, 1 = drivable) seen from robot ``pose`` (x, y, yaw).
 
@@ -99,6 +106,11 @@ def frame_obstacles(
             (h: the optical centre's height; similar triangles along the ray). The point at height z
             is at ``dist · (1 − z / h)``: exact for objects whose outline's lowest point is at most
             this high, conservative for the rest (a wall base: ``z = 0``). 0: the floor junction.
+        end_band_rows: the segmenter's boundary error (mask rows). Each obstacle ray's ``end_band_m``
+            is how much nearer its junction lies if the true boundary is this many rows lower in the
+            image: ``d − d(v + e)``, about ``e · d² / (f · h)`` for a level camera (f: focal length,
+            px; h: the optical centre's height, m), so 0.5 cm at 1 m and 13 cm at 5 m for 2 rows on
+            the default rig. 0: no band (``end_band_m`` is None).
     """
     m = np.asarray(mask)
     if m.ndim != 2:
@@ -107,6 +119,8 @@ def frame_obstacles(
         raise InputError(f"must be positive, got {max_range_m}", field="max_range_m")
     if int(column_step) < 1:
         raise InputError(f"must be >= 1, got {column_step}", field="column_step")
+    if not (math.isfinite(end_band_rows) and end_band_rows >= 0):
+        raise InputError(f"must be a finite number >= 0, got {end_band_rows}", field="end_band_rows")
     if not (0.0 <= overhang_height_m < rig.camera.height_m):
         raise InputError(
             f"must be in [0, camera height {rig.camera.height_m}), got {overhang_height_m}",
@@ -144,12 +158,24 @@ def frame_obstacles(
         # the junction ray at height z_o (similar triangles from the optical centre's height)
         dist_floor = np.where(is_obstacle, dist_floor * (1.0 - overhang_height_m / origin[2]), dist_floor)
     dist = np.minimum(dist_floor, max_range_m)
+    band = None
+    if end_band_rows > 0:
+        # The floor point of the junction row moved ``end_band_rows`` down the image (nearer), at most
+        # to the bottom edge; scaled like the junction itself when it is placed at an overhang height.
+        uv_low = np.column_stack([uv[:, 0], np.minimum(uv[:, 1] + end_band_rows, h - 0.5)])
+        pts_l, valid_l = backproject_to_floor(camera, T_map_optical, uv_low, undistort=undistort)
+        d_low = np.hypot(pts_l[:, 0] - origin[0], pts_l[:, 1] - origin[1])
+        if overhang_height_m > 0 and origin[2] > overhang_height_m:
+            d_low = d_low * (1.0 - overhang_height_m / origin[2])
+        band = np.where(is_obstacle & valid_l, np.clip(dist - d_low, 0.0, None), 0.0)
     end_xy = camera_xy + dist[:, None] * unit
     # A ray pointing straight up/down has no horizontal direction: it sees nothing of the floor plane.
     degenerate = norm <= 1e-12
     dist = np.where(degenerate, 0.0, dist)
     end_xy[degenerate] = camera_xy
     is_obstacle &= ~degenerate
+    if band is not None:
+        band = np.where(is_obstacle, band, 0.0)
 
     # Near edge of the view per column: the bottom edge of the image (the floor below it is unseen).
     uv_bottom = np.column_stack([cols.astype(float), np.full(len(cols), h - 0.5)])
@@ -168,4 +194,5 @@ def frame_obstacles(
         near_dist=near,
         columns=cols.astype(np.int64),
         max_range_m=float(max_range_m),
+        end_band_m=band,
     )
