@@ -45,6 +45,13 @@ SWEEPS = {
     "r12": (("round 11 (clearing to the end cell)", {}),
             ("band 2 rows, guard 1 cell", {"end_band_rows": 2.0}),
             ("band 6 rows, guard 1 cell", {"end_band_rows": 6.0})),
+    # round 12, second sweep (fresh seeds): probed on r12's worlds with the band, a coat stand's lone
+    # pole cell at log-odds 1.3 was dropped by denoise (keep level 3.0) until the robot touched it, and
+    # a pedestal's column, seen as 3-4 cells, was not thin and so not padded
+    "r12b": (("band 6 rows", {"end_band_rows": 6.0}),
+             ("band 6 rows, keep >= 1.5", {"end_band_rows": 6.0, "denoise_keep_logodds": 1.5}),
+             ("band 6 rows, keep >= 1.5, thin <= 4 cells",
+              {"end_band_rows": 6.0, "denoise_keep_logodds": 1.5, "thin_max_cells": 4})),
 }  # fmt: skip
 
 

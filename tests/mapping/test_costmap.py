@@ -219,6 +219,8 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     )
     camera.thin_pad_m = None  # None keeps the base costmap's value
     assert camera.costmap_config(base).thin_pad_m == base.thin_pad_m
+    camera.thin_max_cells = 4
+    assert camera.costmap_config(base).thin_max_cells == 4
 
 
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:

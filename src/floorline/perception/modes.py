@@ -94,6 +94,7 @@ class Perception(abc.ABC):
     denoise_keep_logodds: float | None = None
     thin_wall_m: float | None = None
     thin_window_m: float | None = None
+    thin_max_cells: int | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -110,7 +111,8 @@ class Perception(abc.ABC):
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
         """The costmap settings this sensor needs: ``base`` with this sensor's obstacle-layer
         attributes (those that are not None)."""
-        names = ("denoise_min_group", "thin_pad_m", "denoise_keep_logodds", "thin_wall_m", "thin_window_m")
+        names = ("denoise_min_group", "thin_pad_m", "denoise_keep_logodds", "thin_wall_m", "thin_window_m",
+                 "thin_max_cells")
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return replace(base, **given) if given else base
 
