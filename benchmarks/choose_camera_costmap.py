@@ -52,6 +52,14 @@ SWEEPS = {
              ("band 6 rows, keep >= 1.5", {"end_band_rows": 6.0, "denoise_keep_logodds": 1.5}),
              ("band 6 rows, keep >= 1.5, thin <= 4 cells",
               {"end_band_rows": 6.0, "denoise_keep_logodds": 1.5, "thin_max_cells": 4})),
+    # round 12, check on fresh seeds: r12b's choice against round 11's settings (no band, keep 3.0,
+    # thin <= 2 cells) and against the same choice with round 11's keep level
+    "r12c": (("round 11 (no band, keep >= 3.0, thin <= 2)",
+              {"end_band_rows": 0.0, "denoise_keep_logodds": 3.0, "thin_max_cells": 2}),
+             ("band 6 rows, keep >= 1.5, thin <= 4 cells (r12b)",
+              {"end_band_rows": 6.0, "denoise_keep_logodds": 1.5, "thin_max_cells": 4}),
+             ("band 6 rows, keep >= 3.0, thin <= 4 cells",
+              {"end_band_rows": 6.0, "denoise_keep_logodds": 3.0, "thin_max_cells": 4})),
 }  # fmt: skip
 
 
