@@ -80,7 +80,13 @@ class Perception(abc.ABC):
     overhang_height_m = 0.0
     #: The boundary error (mask rows) of this sensor's junctions (``frame_obstacles``'
     #: ``end_band_rows``): the occupancy grid does not clear the floor within that band before an
-    #: obstacle ray's end (``mapping.occupancy``, the band before a camera junction). 0: exact ends.
+    #: obstacle ray's end, nor next to the frame's hits (``mapping.occupancy``, the band before a
+    #: camera junction). 0: exact ends, and clearing up to the end cell. Off in every mode: on
+    #: train-split worlds (benchmarks/choose_camera_costmap.py ``--sweep r12``, ``r12b``, ``r12c``) 6
+    #: rows reached 14/24 against 13/24 without, and with a lone cell kept from log-odds 1.5 and
+    #: thin cells counted up to 4, 18/32 against 13/32 for 6 rows alone; but on fresh seeds
+    #: (10770–10793) that package and the camera's settings without it both reached 16/24 with 8
+    #: collisions, and the sweep rule (then SPL) kept the settings without it.
     end_band_rows = 0.0
     #: Least speed (m/s) the controller's clearance regulation may leave (``SpeedLimits``); 0: none.
     #: The camera modes keep 0: on 24 train-split worlds ``model`` reached 13 arrivals without a floor

@@ -109,8 +109,8 @@ def frame_obstacles(
         end_band_rows: the segmenter's boundary error (mask rows). Each obstacle ray's ``end_band_m``
             is how much nearer its junction lies if the true boundary is this many rows lower in the
             image: ``d − d(v + e)``, about ``e · d² / (f · h)`` for a level camera (f: focal length,
-            px; h: the optical centre's height, m), so 0.5 cm at 1 m and 13 cm at 5 m for 2 rows on
-            the default rig. 0: no band (``end_band_m`` is None).
+            px; h: the optical centre's height, m); for 6 rows on the default rig (20° tilt) 4 cm
+            at 1 m, 15 cm at 2 m, 53 cm at 4 m. 0: no band (``end_band_m`` is None).
     """
     m = np.asarray(mask)
     if m.ndim != 2:
