@@ -94,8 +94,13 @@ class OccupancyConfig:
             (0.5 < self.threshold_prob < 1.0, "threshold_prob", "must lie in (0.5, 1)"),
             (self.max_range_m > 0, "max_range_m", "must be positive"),
             (self.min_dist_m > 0, "min_dist_m", "must be positive"),
-            (not isinstance(self.hit_guard_cells, bool) and isinstance(self.hit_guard_cells, int)
-             and self.hit_guard_cells >= 0, "hit_guard_cells", "must be an integer >= 0"),
+            (
+                not isinstance(self.hit_guard_cells, bool)
+                and isinstance(self.hit_guard_cells, int)
+                and self.hit_guard_cells >= 0,
+                "hit_guard_cells",
+                "must be an integer >= 0",
+            ),
         ]
         for ok, name, msg in checks:
             if not ok:
@@ -352,7 +357,7 @@ def _apply_rays_numpy(
         for a in range(-guard, guard + 1):
             for b in range(-guard, guard + 1):
                 hg[hr + guard + a, hc + guard + b] = True
-        miss_dec[hg[guard:guard + wh, guard:guard + ww].reshape(-1)] = 0.0
+        miss_dec[hg[guard : guard + wh, guard : guard + ww].reshape(-1)] = 0.0
     delta = np.where(hit_any, hit_inc, -miss_dec).reshape(wh, ww)
     touched = np.zeros(wh * ww, dtype=bool)
     touched[local] = True
@@ -376,7 +381,24 @@ def _numba_kernel():  # type: ignore[no-untyped-def]
         return None
 
     @numba.njit(cache=True, nogil=True)
-    def apply(logodds, observed, r0, c0, cam_dr, cam_dc, r1, c1, hit, inc, dec, near_c2, band_c2, guard, l_min, l_max):  # type: ignore[no-untyped-def]
+    def apply(
+        logodds,
+        observed,
+        r0,
+        c0,
+        cam_dr,
+        cam_dc,
+        r1,
+        c1,
+        hit,
+        inc,
+        dec,
+        near_c2,
+        band_c2,
+        guard,
+        l_min,
+        l_max,
+    ):  # type: ignore[no-untyped-def]
         ny, nx = logodds.shape
         n = len(r1)
         # Bounding box of all rays (clipped to the grid), for the per-frame scratch arrays.

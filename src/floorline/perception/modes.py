@@ -117,8 +117,14 @@ class Perception(abc.ABC):
     def costmap_config(self, base: CostmapConfig) -> CostmapConfig:
         """The costmap settings this sensor needs: ``base`` with this sensor's obstacle-layer
         attributes (those that are not None)."""
-        names = ("denoise_min_group", "thin_pad_m", "denoise_keep_logodds", "thin_wall_m", "thin_window_m",
-                 "thin_max_cells")
+        names = (
+            "denoise_min_group",
+            "thin_pad_m",
+            "denoise_keep_logodds",
+            "thin_wall_m",
+            "thin_window_m",
+            "thin_max_cells",
+        )
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return replace(base, **given) if given else base
 
