@@ -96,7 +96,7 @@ class OccupancyConfig:
             (self.min_dist_m > 0, "min_dist_m", "must be positive"),
             (
                 not isinstance(self.hit_guard_cells, bool)
-                and isinstance(self.hit_guard_cells, int)
+                and isinstance(self.hit_guard_cells, int | np.integer)
                 and self.hit_guard_cells >= 0,
                 "hit_guard_cells",
                 "must be an integer >= 0",
