@@ -158,6 +158,12 @@ def frame_obstacles(
         # the junction ray at height z_o (similar triangles from the optical centre's height)
         dist_floor = np.where(is_obstacle, dist_floor * (1.0 - overhang_height_m / origin[2]), dist_floor)
     dist = np.minimum(dist_floor, max_range_m)
+    end_xy = camera_xy + dist[:, None] * unit
+    # A ray pointing straight up/down has no horizontal direction: it sees nothing of the floor plane.
+    degenerate = norm <= 1e-12
+    dist = np.where(degenerate, 0.0, dist)
+    end_xy[degenerate] = camera_xy
+    is_obstacle &= ~degenerate
     band = None
     if end_band_rows > 0:
         # The floor point of the junction row moved ``end_band_rows`` down the image (nearer), at most
@@ -168,14 +174,6 @@ def frame_obstacles(
         if overhang_height_m > 0 and origin[2] > overhang_height_m:
             d_low = d_low * (1.0 - overhang_height_m / origin[2])
         band = np.where(is_obstacle & valid_l, np.clip(dist - d_low, 0.0, None), 0.0)
-    end_xy = camera_xy + dist[:, None] * unit
-    # A ray pointing straight up/down has no horizontal direction: it sees nothing of the floor plane.
-    degenerate = norm <= 1e-12
-    dist = np.where(degenerate, 0.0, dist)
-    end_xy[degenerate] = camera_xy
-    is_obstacle &= ~degenerate
-    if band is not None:
-        band = np.where(is_obstacle, band, 0.0)
 
     # Near edge of the view per column: the bottom edge of the image (the floor below it is unseen).
     uv_bottom = np.column_stack([cols.astype(float), np.full(len(cols), h - 0.5)])
