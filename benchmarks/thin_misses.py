@@ -31,22 +31,34 @@ def main() -> None:
     ap.add_argument("held", type=Path, help="a training run (metrics.json) naming the held-out worlds")
     ap.add_argument("models", nargs="+")
     ap.add_argument("--json-out", type=Path, default=None)
+    ap.add_argument(
+        "--squeeze",
+        type=float,
+        default=1.0,
+        help="narrow every frame and its label by this factor first (segmentation.data.squeeze_columns): "
+        "poles as thin as 3.6 cm x factor, to ask how a model does on poles thinner than the train split's",
+    )
     a = ap.parse_args()
     from floorline.dataset import Dataset
     from floorline.perception.column_agreement import compare_columns
+    from floorline.segmentation.data import squeeze_columns
     from floorline.segmentation.runtime import load_segmenter
 
     ds = Dataset.open(a.dataset)
     val = set(json.loads((a.held / "metrics.json").read_text())["split"]["val_worlds"])
     frames = [f for f in ds.frames if f.world in val]
     fx = ds.rig.camera.fx
-    out: dict = {"dataset": str(a.dataset), "frames": len(frames), "models": {}}
+    out: dict = {"dataset": str(a.dataset), "frames": len(frames), "squeeze": a.squeeze, "models": {}}
     for spec in a.models:
         seg = load_segmenter(spec, backend="onnx", threads=2)
         counts = {"thin": [0, 0], "other": [0, 0]}
         for rec in frames:
             ref = ds.label(rec.id)
-            pred = np.asarray(seg.predict(ds.image(rec.id)))
+            image = np.asarray(ds.image(rec.id))
+            if a.squeeze < 1.0:
+                # centred; the label keeps every obstacle pixel (the most cautious of those it covers)
+                image, ref = squeeze_columns(image, np.asarray(ref, dtype=np.uint8), a.squeeze, 0.5)
+            pred = np.asarray(seg.predict(image))
             c = compare_columns(pred, ref, ds.rig, NEAR_M, TOL_M, column_step=1)
             near = c.near
             # a neighbour without a real obstacle counts as background at infinity

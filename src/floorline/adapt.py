@@ -53,7 +53,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +81,8 @@ class AdaptConfig:
             dropped from training.
         batch_size, lr, l2sp, replay_per_batch, thin_weight: the fine-tune
             (``segmentation.finetune.FinetuneConfig``).
+        squeeze_prob: probability of the horizontal-squeeze augmentation
+            (``segmentation.data.AugmentConfig.squeeze_prob``); 0 is off.
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -97,6 +99,7 @@ class AdaptConfig:
     l2sp: float = 0.01
     replay_per_batch: int = 4
     thin_weight: float = 1.0
+    squeeze_prob: float = 0.0
     threads: int = 2
     figure_frames: int = 4
 
@@ -113,6 +116,8 @@ class AdaptConfig:
             raise InputError(f"must be ≥ 1, got {self.threads}", field="--threads")
         if not (self.thin_weight >= 1 and math.isfinite(self.thin_weight)):
             raise InputError(f"must be a finite number ≥ 1, got {self.thin_weight}", field="--thin-weight")
+        if not 0.0 <= self.squeeze_prob <= 1.0:
+            raise InputError(f"must be a probability in [0, 1], got {self.squeeze_prob}", field="--squeeze")
 
 
 @dataclass
@@ -596,7 +601,7 @@ def _finetune_stage(
     import torch
 
     from floorline.dataset import Dataset
-    from floorline.segmentation.data import SegmentationFrames
+    from floorline.segmentation.data import AugmentConfig, SegmentationFrames
     from floorline.segmentation.export import export_onnx
     from floorline.segmentation.finetune import FinetuneConfig, finetune, load_base_model
     from floorline.segmentation.models import load_checkpoint, save_checkpoint
@@ -619,6 +624,7 @@ def _finetune_stage(
             seed=cfg.seed,
             threads=cfg.threads,
             thin_weight=cfg.thin_weight,
+            augment=replace(AugmentConfig(), squeeze_prob=cfg.squeeze_prob),
         )
         size = tuple(model.config["input_size"])
         site_frames = SegmentationFrames(ds, split.train_ids, size, fcfg.augment, cfg.seed)

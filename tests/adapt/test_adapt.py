@@ -244,3 +244,13 @@ def test_adapt_on_a_tiny_site_raises_heldout_miou(tmp_path: Path):
     assert base < 0.96, "the tiny site should be hard for the bundled model"
     assert adapted > base + 0.005
     assert report.adapted["gt"]["miou"] > report.base["gt"]["miou"] + 0.005
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
+def test_adapt_refuses_a_squeeze_that_is_not_a_probability(bad, tmp_path: Path):
+    with pytest.raises(InputError, match="probability"):
+        AdaptConfig(squeeze_prob=bad).validate()
+    res = CliRunner().invoke(
+        cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), "--squeeze", str(bad)]
+    )
+    assert res.exit_code == 2 and "--squeeze" in res.output

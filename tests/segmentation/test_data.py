@@ -5,10 +5,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from seg_synthetic import scene
 
 from floorline.errors import InputError
 from floorline.segmentation.data import (
+    IGNORE,
     NO_AUGMENT,
     AugmentConfig,
     SegmentationFrames,
@@ -16,6 +19,7 @@ from floorline.segmentation.data import (
     augment,
     resize_pair,
     split_by_world,
+    squeeze_columns,
 )
 
 
@@ -155,3 +159,87 @@ def test_channel_shuffle_and_grayscale_change_colour_only() -> None:
     grey, _ = augment(img, lab, np.random.default_rng(3), replace(NO_AUGMENT, grayscale_prob=1.0))
     np.testing.assert_allclose(grey[..., 0], grey[..., 1])
     np.testing.assert_allclose(grey[..., 0], img.mean(axis=2), atol=1e-6)
+
+
+# --- horizontal squeeze ----------------------------------------------------------------------------
+
+
+def _columns_are_top_down(label: np.ndarray) -> bool:
+    """Every column reads non-drivable (0) or ignore above, drivable (1) below: no 0 under a 1."""
+    is_free = label == 1
+    below_free = np.maximum.accumulate(is_free, axis=0)  # a 1 somewhere at or above this row
+    return not np.any((label == 0) & below_free)
+
+
+@st.composite
+def _column_scene(draw):
+    """A random column-wise label (a boundary row per column, some ignore columns) and a pole."""
+    h = draw(st.integers(8, 30))
+    w = draw(st.integers(12, 64))
+    rows = draw(st.lists(st.integers(0, h), min_size=w, max_size=w))
+    label = (np.arange(h)[:, None] >= np.asarray(rows)[None, :]).astype(np.uint8)  # 1 below the row
+    ignore = draw(st.lists(st.integers(0, w - 1), max_size=3))
+    label[:, ignore] = IGNORE
+    pole = draw(st.integers(0, w - 1))
+    label[: h - 1, pole] = 0  # a one-column pole standing on the floor's last row
+    label[h - 1, pole] = 1
+    return label, pole
+
+
+@settings(max_examples=60, deadline=None)
+@given(scene_=_column_scene(), factor=st.floats(0.3, 1.0), offset=st.floats(0.0, 1.0))
+def test_a_squeeze_keeps_every_column_top_down_and_never_loses_a_pole(scene_, factor, offset):
+    label, pole = scene_
+    h, w = label.shape
+    image = np.repeat((label == 0)[..., None].astype(np.float32), 3, axis=2)
+    img2, lab2 = squeeze_columns(image, label, factor, offset)
+    assert img2.shape == image.shape and lab2.shape == label.shape and lab2.dtype == label.dtype
+    assert set(np.unique(lab2)) <= {0, 1, IGNORE}
+    assert _columns_are_top_down(lab2)
+    # the pole reaches the floor's last row in some column, however narrow it became
+    ws = min(w, round(factor * w))
+    left = round(offset * (w - ws)) if ws < w else 0
+    j = min(int(pole * ws / w), ws - 1) + left
+    assert (lab2[: h - 1, j] == 0).all()
+    # an output pixel is non-drivable exactly when a source pixel it covers is (the most cautious)
+    if ws < w:
+        src = label[:, int(np.floor(j - left) * w / ws) : int(np.ceil((j - left + 1) * w / ws))]
+        assert np.array_equal(lab2[:, j] == 0, (src == 0).any(axis=1))
+
+
+def test_a_squeeze_keeps_the_image_mean_of_its_strip_and_mirrors_the_rest():
+    rng = np.random.default_rng(3)
+    image = rng.uniform(0, 1, size=(10, 40, 3)).astype(np.float32)
+    label = np.ones((10, 40), np.uint8)
+    img2, lab2 = squeeze_columns(image, label, 0.5, 0.5)
+    strip = img2[:, 10:30]
+    # area resampling keeps the mean of what it shrinks (2 columns into 1: the mean of each pair)
+    assert np.allclose(strip, 0.5 * (image[:, 0::2] + image[:, 1::2]), atol=1e-6)
+    # the bands either side mirror the strip about its edge columns, which are not repeated
+    assert np.allclose(img2[:, 9], strip[:, 1]) and np.allclose(img2[:, 30], strip[:, -2])
+    assert (lab2 == 1).all()
+    # factor 1 is the identity
+    same_img, same_lab = squeeze_columns(image, label, 1.0, 0.3)
+    assert np.array_equal(same_img, image) and np.array_equal(same_lab, label)
+
+
+def test_the_squeeze_is_drawn_after_every_other_step():
+    """A config whose squeeze is active but of factor 1 gives exactly what a config without it gives,
+    so switching it on changes no other step's draw."""
+    rng_image = np.random.default_rng(5)
+    image = rng_image.uniform(0, 1, size=(12, 20, 3)).astype(np.float32)
+    label = (np.arange(12)[:, None] >= 6).repeat(20, axis=1).astype(np.uint8)
+    off = AugmentConfig()
+    on_identity = replace(AugmentConfig(), squeeze_prob=1.0, squeeze_min=1.0)
+    a = augment(image, label, np.random.default_rng(9), off)
+    b = augment(image, label, np.random.default_rng(9), on_identity)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    squeezed = augment(image, label, np.random.default_rng(9), replace(AugmentConfig(), squeeze_prob=1.0))
+    assert not np.array_equal(squeezed[0], a[0])
+
+
+@pytest.mark.parametrize("field, value", [("squeeze_prob", 1.5), ("squeeze_prob", -0.1), ("squeeze_min", 0.0),
+                                          ("squeeze_min", 1.2)])  # fmt: skip
+def test_bad_squeeze_settings_are_refused(field, value):
+    with pytest.raises(InputError, match=field):
+        replace(AugmentConfig(), **{field: value}).validate()

@@ -66,3 +66,11 @@ thin_weight_option = click.option(
     show_default=True,
     help="Loss weight of thin foreground columns (poles, legs); 1: plain cross-entropy.",
 )
+
+squeeze_option = click.option(
+    "--squeeze",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Probability of the horizontal-squeeze augmentation (objects drawn thinner); 0: off.",
+)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from floorline.commands._options import thin_weight_option
+from floorline.commands._options import squeeze_option, thin_weight_option
 
 
 @click.command()
@@ -43,6 +43,7 @@ from floorline.commands._options import thin_weight_option
 )
 @click.option("--lr", type=float, default=1e-3, show_default=True, help="Peak learning rate.")
 @thin_weight_option
+@squeeze_option
 @click.option(
     "--holdout",
     type=float,
@@ -71,6 +72,7 @@ def adapt(
     l2sp: float,
     lr: float,
     thin_weight: float,
+    squeeze: float,
     holdout: float,
     rig_path: Path | None,
     threads: int,
@@ -94,6 +96,7 @@ def adapt(
         l2sp=l2sp,
         lr=lr,
         thin_weight=thin_weight,
+        squeeze_prob=squeeze,
         holdout_fraction=holdout,
         threads=threads,
     )

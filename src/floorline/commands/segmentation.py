@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from floorline.commands._options import thin_weight_option
+from floorline.commands._options import squeeze_option, thin_weight_option
 from floorline.errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -55,6 +55,7 @@ def _echo_json(obj: dict) -> None:
 @click.option("--schedule", type=click.Choice(["onecycle", "cosine"]), default="onecycle", show_default=True)
 @click.option("--weight-decay", type=float, default=1e-4, show_default=True)
 @thin_weight_option
+@squeeze_option
 @click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
@@ -82,6 +83,7 @@ def train(
     schedule: str,
     weight_decay: float,
     thin_weight: float,
+    squeeze: float,
     val_fraction: float,
     seed: int,
     threads: int | None,
@@ -114,7 +116,7 @@ def train(
         val_fraction=val_fraction,
         threads=threads,
         device=device,
-        augment=None if no_augment else AugmentConfig(),
+        augment=None if no_augment else AugmentConfig(squeeze_prob=squeeze),
     )
     config.validate()  # an unknown model, bad number or missing GPU fails before the dataset is read
     resolve_device(config.device)
@@ -136,6 +138,7 @@ def train(
             "model_name": "model", "width": "width", "input_size": "input_size", "epochs": "epochs",
             "batch_size": "batch_size", "lr": "lr", "schedule": "schedule", "weight_decay": "weight_decay",
             "val_fraction": "val_fraction", "seed": "seed", "threads": "threads", "no_augment": "augment",
+            "squeeze": "augment",
             "device": "device",
         }  # fmt: skip
         full = config.to_dict()

@@ -48,18 +48,26 @@ class AugmentConfig:
     flip_prob: float = 0.5  # horizontal flip
     channel_shuffle_prob: float = 0.3  # permute R, G, B (colour is a weak cue for "floor")
     grayscale_prob: float = 0.1  # drop colour altogether
+    # horizontal squeeze (off by default): with this probability the frame is narrowed by a factor
+    # drawn in [squeeze_min, 1] and the rest of the width is filled by mirroring (see ``squeeze_columns``).
+    # Every object gets thinner, so a pole 3.6 cm wide teaches the network poles of 2 cm; a column's
+    # label stays exact, because each column's boundary is a property of that column alone
+    squeeze_prob: float = 0.0
+    squeeze_min: float = 0.6
 
     def validate(self) -> None:
         for name in ("brightness", "contrast", "saturation"):
             v = getattr(self, name)
             if not 0.0 <= v < 1.0:
                 raise InputError(f"must be in [0, 1), got {v}", field=f"augment.{name}")
-        for name in ("blur_prob", "flip_prob", "channel_shuffle_prob", "grayscale_prob"):
+        for name in ("blur_prob", "flip_prob", "channel_shuffle_prob", "grayscale_prob", "squeeze_prob"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise InputError(f"must be a probability in [0, 1], got {v}", field=f"augment.{name}")
         if self.noise_std < 0 or self.hue_deg < 0 or self.blur_sigma_px < 0:
             raise InputError("noise_std, hue_deg and blur_sigma_px must be ≥ 0", field="augment")
+        if not 0.0 < self.squeeze_min <= 1.0:
+            raise InputError(f"must be in (0, 1], got {self.squeeze_min}", field="augment.squeeze_min")
 
 
 NO_AUGMENT = AugmentConfig(
@@ -125,7 +133,54 @@ def augment(
         img = img[..., perm]
     if gray_u < config.grayscale_prob:
         img = np.repeat(img.mean(axis=2, keepdims=True), 3, axis=2)
+    # drawn last, so that a config without the squeeze gets the same draws as before it existed
+    if config.squeeze_prob:
+        squeeze_u, factor_u, offset_u = rng.uniform(0.0, 1.0, size=3)
+        if squeeze_u < config.squeeze_prob:
+            factor = config.squeeze_min + factor_u * (1.0 - config.squeeze_min)
+            img, label = squeeze_columns(img, label, factor, offset_u)
     return np.ascontiguousarray(np.clip(img, 0.0, 1.0, dtype=np.float32)), np.ascontiguousarray(label)
+
+
+def squeeze_columns(
+    image: np.ndarray, label: np.ndarray, factor: float, offset: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Narrow a frame horizontally by ``factor`` and fill the freed width by mirroring.
+
+    The image (H×W×C float) is area-resampled to ``round(factor·W)`` columns, placed ``offset`` (0..1)
+    of the freed width from the left, and the bands either side are its mirror image (reflection
+    without repeating the edge column, as ``cv2.BORDER_REFLECT_101``), so no seam appears. The label
+    (H×W, 0 non-drivable, 1 drivable, 255 ignore) goes the same way, each output pixel taking the most
+    cautious of the source pixels it covers: non-drivable if any is, else ignore if any is, else
+    drivable. A thin obstacle therefore never vanishes from the label, however narrow it becomes, and a
+    column's label stays top-down (non-drivable above, drivable below) because a union of top segments
+    is one.
+    """
+    h, w = label.shape[:2]
+    ws = max(1, min(w, round(factor * w)))
+    if ws == w:
+        return image, label
+    small = cv2.resize(image, (ws, h), interpolation=cv2.INTER_AREA)
+    # the covering source columns of output column j: [j·w/ws, (j+1)·w/ws)
+    edges = np.arange(ws + 1) * (w / ws)
+    lo = np.floor(edges[:-1] + 1e-9).astype(np.int64)
+    hi = np.maximum(np.ceil(edges[1:] - 1e-9).astype(np.int64), lo + 1)
+    blocked = np.zeros((h, ws), dtype=bool)
+    unknown = np.zeros((h, ws), dtype=bool)
+    lab = np.asarray(label)
+    for k in range(int((hi - lo).max())):
+        src = np.minimum(lo + k, w - 1)
+        inside = (lo + k) < hi
+        blocked |= (lab[:, src] == 0) & inside
+        unknown |= (lab[:, src] == IGNORE) & inside
+    small_label = np.where(blocked, 0, np.where(unknown, IGNORE, 1)).astype(lab.dtype)
+    left = round(offset * (w - ws))
+    right = w - ws - left
+    img = cv2.copyMakeBorder(small, 0, 0, left, right, cv2.BORDER_REFLECT_101)
+    lbl = cv2.copyMakeBorder(small_label, 0, 0, left, right, cv2.BORDER_REFLECT_101)
+    if img.ndim == 2:  # copyMakeBorder drops a single channel axis
+        img = img[..., None]
+    return img.astype(image.dtype, copy=False), lbl
 
 
 @dataclass(frozen=True)
