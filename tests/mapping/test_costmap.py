@@ -211,16 +211,22 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     cfg = lidar.costmap_config(base)
     assert cfg.denoise_min_group == 1 and cfg.thin_pad_m == 0.12
     assert make_perception("oracle", RigConfig()).costmap_config(base) == base
-    # the camera (chosen on train-split worlds, round 9): base denoise, a lone cell kept from
-    # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), the lidar's padding
+    # the camera (chosen on train-split worlds, rounds 9 and 13): base denoise, a lone cell kept from
+    # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), the lidar's padding, and a
+    # cell thin with up to 4 credible cells in its square (a pole's jittering junctions)
     camera = make_perception("classic", RigConfig())
     assert camera.costmap_config(base) == replace(
-        base, denoise_keep_logodds=3.0, thin_pad_m=0.22, thin_wall_m=0.10, thin_window_m=0.65
+        base,
+        denoise_keep_logodds=3.0,
+        thin_pad_m=0.22,
+        thin_wall_m=0.10,
+        thin_window_m=0.65,
+        thin_max_cells=4,
     )
     camera.thin_pad_m = None  # None keeps the base costmap's value
     assert camera.costmap_config(base).thin_pad_m == base.thin_pad_m
-    camera.thin_max_cells = 4
-    assert camera.costmap_config(base).thin_max_cells == 4
+    camera.thin_max_cells = 6
+    assert camera.costmap_config(base).thin_max_cells == 6
 
 
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:

@@ -297,3 +297,52 @@ def test_stack_config_refuses_a_bad_escape_setting(kw: dict) -> None:
 def test_recovery_config_refuses_a_bad_unpad_distance(bad: float) -> None:
     with pytest.raises(InputError, match="unpad_m"):
         RecoveryConfig(unpad_m=bad)
+
+
+def _facing(yaw_deg: float, **stack_kw):
+    """A lidar run in an empty 10 m × 4 m room along y = 2 from x = 2 to x = 9, starting at yaw_deg."""
+    w = box_world("room", 10, 4, [2, 2, yaw_deg], [9, 2])
+    return run(w, LidarPerception(RIG), FakeSim(w, RIG), max_time_s=40.0, stack=StackConfig(**stack_kw))
+
+
+SHIM = {"rotate_engage_rad": math.pi / 4}  # Nav2's default; off by default here (StackConfig)
+
+
+def test_a_robot_facing_away_turns_on_the_spot_before_it_sets_off() -> None:
+    res = _facing(-120.0, **SHIM)
+    assert res.success and not res.collision, res.summary()
+    xy = np.array([c.pose[:2] for c in res.cycles])
+    yaw = np.unwrap([c.pose[2] for c in res.cycles])
+    turning = [c.behavior == "rotate_to_path" for c in res.cycles]
+    n = turning.index(False)  # the shim's cycles come first
+    assert n >= 5 and not any(turning[n:])
+    # while it turns it stays where it is, and turns one way only, towards the path (+x: yaw 0)
+    assert np.all(np.hypot(*(xy[: n + 1] - [2.0, 2.0]).T) < 1e-6)
+    assert np.all(np.diff(yaw[: n + 1]) > 0)
+    # it hands over within π/8 of the direction to the reference 0.5 m ahead, here the +x axis
+    assert abs(yaw[n]) <= math.pi / 8 + 0.15  # one cycle's turn at most past the threshold
+    # so it keeps to the reference line y = 2; without the shim it set off 45° off it, along the
+    # local plan's first heading (the Frenet frame clips |l′| to 1), and strayed far from the line
+    off = _facing(-120.0)  # the default: no shim
+    assert off.success
+    stray = float(np.max(np.abs(res.trajectory[:, 1] - 2.0)))
+    stray_off = float(np.max(np.abs(off.trajectory[:, 1] - 2.0)))
+    assert stray < 0.3 < 1.0 < stray_off, (stray, stray_off)
+    assert not any(c.behavior == "rotate_to_path" for c in off.cycles)
+
+
+def test_a_robot_roughly_facing_the_path_sets_off_at_once() -> None:
+    res = _facing(30.0, **SHIM)
+    assert res.success
+    assert not any(c.behavior == "rotate_to_path" for c in res.cycles)
+    assert float(np.hypot(*(res.cycles[3].pose[:2] - np.array([2.0, 2.0])))) > 0.02  # moving by 0.3 s
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{"rotate_engage_rad": 0.0}, {"rotate_sample_m": math.nan}, {"rotate_disengage_rad": math.inf},
+     {"rotate_engage_rad": 0.2, "rotate_disengage_rad": 0.3}],
+)  # fmt: skip
+def test_stack_config_refuses_a_bad_rotation_shim(kw: dict) -> None:
+    with pytest.raises(InputError, match="rotate_"):
+        StackConfig(**kw)

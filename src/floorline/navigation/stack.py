@@ -71,6 +71,19 @@ class StackConfig:
         escape_speed_mps: when even that stretch is inside the stop distance but leads away (no
             point of it nearer the obstacles than the robot is now, its end farther), the robot
             creeps out at this speed (m/s) instead of standing (``_leads_away``).
+        rotate_engage_rad, rotate_disengage_rad, rotate_sample_m: the rotation shim (Nav2's
+            RotationShimController, with its defaults ``angular_dist_threshold`` π/4,
+            ``angular_disengage_threshold`` π/8 and ``forward_sampling_distance`` 0.5 m). At the
+            start and after each recovery (not after a replan), a standing robot whose heading is
+            more than ``rotate_engage_rad`` off the direction to the reference point
+            ``rotate_sample_m`` ahead turns on the spot until it is within ``rotate_disengage_rad``,
+            then the local planner and the controller take over. Without it a robot facing away
+            set off along the local plan's first heading, which the Frenet frame clips to 45° off
+            the reference, or swung to and fro between fresh and stitched plans (``_rotation_shim``).
+            ``rotate_engage_rad`` = π (or more) switches it off, and is the default: on 15
+            train-split worlds (benchmarks/choose_stack.py ``--sweep r13``, seeds 10840–10854) the
+            shim at π/4 won one world (with the oracle) and lost five: one with the lidar (a plant
+            above the scan plane), two with the oracle, two with the camera.
         costmap, replanner, progress, recovery: the layers' settings.
         planner: the local planner's settings (None: derived from the rig and the buffer).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
@@ -85,6 +98,9 @@ class StackConfig:
     preferred_buffer_m: float = 0.2
     escape_ahead_m: float = 0.3
     escape_speed_mps: float = 0.1
+    rotate_engage_rad: float = math.pi
+    rotate_disengage_rad: float = math.pi / 8
+    rotate_sample_m: float = 0.5
     costmap: CostmapConfig | None = None
     replanner: CostmapPlannerConfig = field(default_factory=CostmapPlannerConfig)
     progress: ProgressConfig = field(default_factory=ProgressConfig)
@@ -97,6 +113,15 @@ class StackConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise NavigationInputError(f"must be a finite number >= 0, got {v!r}", field=f"stack.{name}")
+        for name in ("rotate_engage_rad", "rotate_disengage_rad", "rotate_sample_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise NavigationInputError(f"must be a finite number > 0, got {v!r}", field=f"stack.{name}")
+        if self.rotate_disengage_rad > self.rotate_engage_rad:
+            raise NavigationInputError(
+                f"must not exceed rotate_engage_rad ({self.rotate_engage_rad!r}), got {self.rotate_disengage_rad!r}",
+                field="stack.rotate_disengage_rad",
+            )
 
 
 @dataclass(frozen=True)
@@ -194,6 +219,14 @@ class NavigationStack:
         self._heading_err = 0.0
         self._stuck = 0
         self.references: list[tuple[float, NDArray[np.float64]]] = [(0.0, self.reference.xy.copy())]
+        self._arm_shim()
+
+    def _arm_shim(self) -> None:
+        """Arm the rotation shim (see ``_rotation_shim``): at the start and after each recovery, the
+        two moments a robot stands with a heading that owes nothing to its path."""
+        self._shim_armed = True
+        self._shim_active = False
+        self._shim_xy: NDArray[np.float64] | None = None
 
     # --- references ---------------------------------------------------------------------------
     def _set_reference(self, ref: ReferenceLine) -> None:
@@ -313,7 +346,9 @@ class NavigationStack:
         timings = p.timings if p is not None and plan_ms > 0 else {}
         info = StepInfo(
             state=self.state,
-            behavior=self._behavior.name if self._behavior is not None else None,
+            behavior=self._behavior.name
+            if self._behavior is not None
+            else ("rotate_to_path" if self._shim_active else None),
             plan_status=p.status if p is not None and plan_ms > 0 else "none",
             costmap_ms=1e3 * (t_cost - t_start),
             replan_ms=replan_ms,
@@ -374,6 +409,7 @@ class NavigationStack:
         self._stuck = 0
         self.progress.reset(pose, t)
         self.planner.reset()
+        self._arm_shim()
         if not self.replan(pose, t, f"after recovery ({self._behavior_cause})"):
             # No route after this recovery either: the next recovery starts at once.
             self._start_recovery(pose, t, NO_ROUTE)
@@ -409,6 +445,10 @@ class NavigationStack:
                 return Command(float(vw[0]), float(vw[1]))
             return Command(0.0, 0.0)
         wmax = self.rig.robot.max_yaw_rate_rps
+        w_shim = self._rotation_shim(pose)
+        if w_shim is not None:
+            self._speed = 0.0
+            return Command(0.0, w_shim)
         if self._track is None:
             # No plan to follow: stand, and turn towards the reference (a disc turns on the spot).
             self._heading_err = self._reference_heading_error(pose)
@@ -426,6 +466,48 @@ class NavigationStack:
             v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
         self._speed = v
         return Command(float(v), float(w))
+
+    def _rotation_shim(self, pose: NDArray[np.float64]) -> float | None:
+        """The yaw rate (rad/s) of the rotation shim, or None when the path's own controller drives.
+
+        Nav2's RotationShimController: at the start and after a recovery, a robot standing with its
+        heading more than ``rotate_engage_rad`` off the way to go turns on the spot until it is within
+        ``rotate_disengage_rad``; a disc robot may always turn where it stands. The way to go is the
+        chord from the robot to the reference point ``rotate_sample_m`` ahead of its station, so the
+        target does not move with the local plan (whose first heading follows the robot's). The shim
+        is disarmed once it has turned, or once the robot has driven ``rotate_sample_m`` from where
+        it first looked without needing it; the next recovery arms it again. Nav2 arms it on every
+        new path; here a replan does not, because replans come while the way is blocked, where the
+        local plan's way round knows better than the chord: armed on replans, a lidar robot in a
+        cluttered train-split office (office-train-10830) turned to face each of four successive
+        references, 100-120° apart, and arrived 19 s later.
+        """
+        if not self._shim_armed:
+            return None
+        c = self.config
+        xy = np.asarray(pose[:2], dtype=float)
+        if self._shim_xy is None:
+            self._shim_xy = xy.copy()
+        s, _ = cartesian_to_frenet(self.reference, xy.reshape(1, 2))
+        s_t = float(np.clip(s[0] + c.rotate_sample_m, 0.0, self.reference.length))
+        tx, ty, _, _ = self.reference.interpolate(s_t)
+        chord = np.array([float(tx) - xy[0], float(ty) - xy[1]])
+        if float(np.hypot(*chord)) < 0.05:  # at the end of the reference: nothing to face
+            self._shim_armed = self._shim_active = False
+            return None
+        err = float(wrap_angle(pose[2] - math.atan2(chord[1], chord[0])))
+        if self._shim_active and abs(err) <= c.rotate_disengage_rad:
+            self._shim_armed = self._shim_active = False
+            return None
+        if not self._shim_active:
+            if abs(err) > c.rotate_engage_rad and abs(self._speed) < 0.05:
+                self._shim_active = True
+            else:
+                if float(np.hypot(*(xy - self._shim_xy))) >= c.rotate_sample_m:
+                    self._shim_armed = False
+                return None
+        wmax = self.rig.robot.max_yaw_rate_rps
+        return float(np.clip(-1.5 * err, -wmax, wmax))
 
     def _regulation_clearance(self, pose: NDArray[np.float64], track: TrackPath) -> float:
         """The clearance (m) the controller's speed regulation sees: the robot's own; inside the

@@ -182,6 +182,13 @@ class SegmenterPerception(Perception):
     thin_pad_m = 0.22
     thin_wall_m = 0.10
     thin_window_m = 0.65
+    #: A pole the camera maps jitters over 3–4 cells (each frame's junction lands in another), so at the
+    #: base costmap's 2 cells its base went unpadded: probed on train-split worlds, two coat stands
+    #: were hit 0.39–0.40 m from a credible pole cell. Chosen on 15 train-split worlds
+    #: (benchmarks/choose_stack.py ``--sweep r13`` and ``r13b``, seeds 10840–10854): 4 cells reached
+    #: 7/15 against 5/14 for 2 cells (3 worlds won, 1 lost), and 9/15 against 3/15 with the rotation
+    #: shim on.
+    thin_max_cells = 4
     #: Least weight of an obstacle ray, in [0, 1): the weight becomes ``floor + (1 − floor)·w``. The
     #: rows above a *low* obstacle (a coat stand's or lamp's 3 cm base disc) are floor again, so ``w``
     #: alone nearly silenced it: probed on train-split worlds, the network marked a coat stand's base

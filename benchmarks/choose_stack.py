@@ -1,0 +1,113 @@
+"""Choose navigation-stack settings on TRAIN-split worlds, for every mode at once (no test-split world).
+
+Each variant sets fields of ``StackConfig`` (``stack``), the costmap's lethal margin and the
+controller's stop clearance (``geometry``) and, for the camera, attributes of the ``model`` mode's
+perception (``camera``, as ``choose_camera_costmap.py`` does); every variant runs
+in every mode of ``--modes`` on the same worlds, so a stack change is seen with each sensor.
+
+    python benchmarks/choose_stack.py --sweep r13 --worlds 24 --seed 10840 --modes lidar,oracle,model \\
+        --workers 2 --out benchmarks/results/stack-r13-choice.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+from _pool import best_key, episode_row, run_jobs, tally, write_json
+
+STYLES = ("office", "home", "corridor", "field")
+#: (label, {"stack": {StackConfig field: value}, "camera": {model-mode Perception attribute: value}})
+SWEEPS = {
+    # round 13: a robot facing away from its path set off along the local plan's first heading, which
+    # the Frenet frame clips to 45 degrees off the reference, or swung to and fro between fresh and
+    # stitched plans for seconds (home-train-10821: 2.2 s, then it drove beside an unseen pedestal);
+    # the rotation shim (Nav2's RotationShimController, its defaults) turns it first; armed on every
+    # replan it turned a lidar robot to and fro between successive references (office-train-10830),
+    # so it is armed at the start and after recoveries only, and the sweep runs on seeds from 10840. A pole the
+    # camera maps as 3-4 jittering cells is not thin at 2 cells, so its base goes unpadded (probed on
+    # train worlds 10806, 10809, 10819): thin <= 4 cells for the camera alone
+    "r13": (("no shim (round 12)", {"stack": {"rotate_engage_rad": math.pi}}),
+            ("rotation shim", {}),
+            ("rotation shim, camera thin <= 4 cells", {"camera": {"thin_max_cells": 4}}),
+            # the costmap's clearance is measured to cell centres, and a surface in a 5 cm cell may lie
+            # up to res/sqrt(2) = 3.5 cm nearer (probed: home-train-10813 and corridor-train-10810 crept
+            # towards the 0.22 m stop clearance until the true clearance reached the 0.2 m radius);
+            # stop at radius + 4 cm, and keep the lethal radius 1 cm beyond it, as now
+            ("rotation shim, stop 0.24 m, lethal 0.25 m", {"geometry": {"stop_clearance_m": 0.24,
+                                                                        "lethal_margin_m": 0.05}})),
+    # round 13, second run on r13's worlds (seeds 10842-10854): r13 measured the thin setting with the
+    # shim on only, and the shim alone did not pay (lidar lost a world to a plant, oracle two);
+    # the thin setting without the shim, to compare with r13's "no shim (round 12)" rows
+    "r13b": (("no shim, camera thin <= 4 cells", {"stack": {"rotate_engage_rad": math.pi},
+                                                  "camera": {"thin_max_cells": 4}}),),
+}  # fmt: skip
+
+
+def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from dataclasses import replace
+
+    from floorline.control.lqr import LQRConfig
+    from floorline.mapping.costmap import CostmapConfig
+    from floorline.navigation.episode import run_world
+    from floorline.navigation.stack import StackConfig
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    style, seed, mode, label, spec, max_time = args
+    world = generate_world(style, seed, "train")
+    rig = RigConfig()
+    perception = make_perception(mode, rig, model="default", threads=1)
+    for name, value in spec.get("camera", {}).items():
+        setattr(perception, name, value)
+    stack = StackConfig(**spec.get("stack", {}))
+    geo = spec.get("geometry", {})
+    if geo:
+        # as the episode runner builds them (each sensor's obstacle layer and speed floor), with the
+        # lethal margin and the stop clearance of the variant
+        base_cm = CostmapConfig(robot_radius_m=rig.robot.radius_m, lethal_margin_m=geo["lethal_margin_m"])
+        base_ctrl = LQRConfig()
+        base_ctrl = replace(
+            base_ctrl, limits=replace(base_ctrl.limits, stop_clearance_m=geo["stop_clearance_m"])
+        )
+        stack = replace(stack, costmap=perception.costmap_config(base_cm),
+                        controller=perception.controller_config(base_ctrl))  # fmt: skip
+    res = run_world(world, rig, mode, max_time_s=max_time, seed=seed, perception=perception, stack=stack)
+    return dict(episode_row(world.name, label, res), mode=mode)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--worlds", type=int, default=24)
+    ap.add_argument("--seed", type=int, default=10840)
+    ap.add_argument("--modes", default="lidar,oracle,model")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-time", type=float, default=120.0)
+    ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r13")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    modes = [m.strip() for m in a.modes.split(",") if m.strip()]
+    variants = SWEEPS[a.sweep]
+    # a camera-only variant runs in the camera mode alone
+    # world by world, so that a sweep stopped early holds every variant on the same worlds
+    jobs = [(STYLES[i % len(STYLES)], a.seed + i, mode, label, spec, a.max_time)
+            for i in range(a.worlds) for mode in modes
+            for label, spec in variants if mode == "model" or "camera" not in spec]  # fmt: skip
+    rows = run_jobs(run_one, jobs, a.workers)
+    table = {mode: {label: tally([r for r in rows if r["variant"] == label and r["mode"] == mode])
+                    for label, spec in variants if mode == "model" or "camera" not in spec}
+             for mode in modes}  # fmt: skip
+    out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "modes": modes,
+           "per_mode": table, "best_per_mode": {m: best_key(t) for m, t in table.items()},
+           "rows": sorted(rows, key=lambda r: (r["mode"], r["variant"], r["world"]))}  # fmt: skip
+    print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
+    write_json(a.out, out)
+
+
+if __name__ == "__main__":
+    main()
