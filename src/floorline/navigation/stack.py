@@ -482,9 +482,10 @@ class NavigationStack:
         cluttered train-split office (office-train-10830) turned to face each of four successive
         references, 100-120° apart, and arrived 19 s later.
         """
-        if not self._shim_armed:
-            return None
         c = self.config
+        if not self._shim_armed or c.rotate_engage_rad >= math.pi:  # |err| ≤ π: never engages
+            self._shim_armed = False
+            return None
         xy = np.asarray(pose[:2], dtype=float)
         if self._shim_xy is None:
             self._shim_xy = xy.copy()
