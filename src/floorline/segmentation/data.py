@@ -50,8 +50,9 @@ class AugmentConfig:
     grayscale_prob: float = 0.1  # drop colour altogether
     # horizontal squeeze (off by default): with this probability the frame is narrowed by a factor
     # drawn in [squeeze_min, 1] and the rest of the width is filled by mirroring (see ``squeeze_columns``).
-    # Every object gets thinner, so a pole 3.6 cm wide teaches the network poles of 2 cm; a column's
-    # label stays exact, because each column's boundary is a property of that column alone
+    # Every object gets thinner, so that a pole 3.6 cm wide might teach the network poles of 2 cm; a
+    # column's label stays exact, because each column's boundary is a property of that column alone.
+    # Measured in round 13 (a 3-epoch refresh at 0.5): it taught no thinner poles (BENCHMARKS.md)
     squeeze_prob: float = 0.0
     squeeze_min: float = 0.6
 
