@@ -323,7 +323,7 @@ def test_a_robot_facing_away_turns_on_the_spot_before_it_sets_off() -> None:
     assert abs(yaw[n]) <= math.pi / 8 + 0.15  # one cycle's turn at most past the threshold
     # so it keeps to the reference line y = 2; without the shim it set off 45° off it, along the
     # local plan's first heading (the Frenet frame clips |l′| to 1), and strayed far from the line
-    off = _facing(-120.0)  # the default: no shim
+    off = _facing(-120.0, rotate_engage_rad=math.pi)  # no shim (also the default)
     assert off.success
     stray = float(np.max(np.abs(res.trajectory[:, 1] - 2.0)))
     stray_off = float(np.max(np.abs(off.trajectory[:, 1] - 2.0)))
