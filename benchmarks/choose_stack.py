@@ -44,7 +44,24 @@ SWEEPS = {
     # the thin setting without the shim, to compare with r13's "no shim (round 12)" rows
     "r13b": (("no shim, camera thin <= 4 cells", {"stack": {"rotate_engage_rad": math.pi},
                                                   "camera": {"thin_max_cells": 4}}),),
+    # round 14: r13's "stop 0.24 m, lethal 0.25 m" row raised the camera modes (oracle 14/15 against
+    # 11/13, model with the shim 7/15 against 3/15) and cost lidar two time-outs, so it is tried for
+    # the camera modes alone (``camera_modes``: attributes of every camera perception), on fresh
+    # train seeds and round 13's defaults (no shim, camera thin <= 4 cells)
+    "r14": (("round 13 defaults", {}),
+            ("camera stop 0.24 m, lethal 0.25 m", {"camera_modes": {"stop_clearance_m": 0.24,
+                                                                    "lethal_margin_m": 0.05}})),
 }  # fmt: skip
+
+
+def _runs(mode: str, spec: dict) -> bool:
+    """Whether a variant runs in ``mode``: ``camera`` variants in ``model`` alone, ``camera_modes``
+    variants in the camera modes (``oracle``, ``model``, ``classic``)."""
+    if "camera" in spec:
+        return mode == "model"
+    if "camera_modes" in spec:
+        return mode in ("oracle", "model", "classic")
+    return True
 
 
 def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
@@ -65,6 +82,9 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
     perception = make_perception(mode, rig, model="default", threads=1)
     for name, value in spec.get("camera", {}).items():
         setattr(perception, name, value)
+    if perception.uses_camera:
+        for name, value in spec.get("camera_modes", {}).items():
+            setattr(perception, name, value)
     stack = StackConfig(**spec.get("stack", {}))
     geo = spec.get("geometry", {})
     if geo:
@@ -93,14 +113,14 @@ def main() -> None:
     a = ap.parse_args()
     modes = [m.strip() for m in a.modes.split(",") if m.strip()]
     variants = SWEEPS[a.sweep]
-    # a camera-only variant runs in the camera mode alone
+    # a camera-only variant runs in the camera mode(s) alone (``_runs``)
     # world by world, so that a sweep stopped early holds every variant on the same worlds
     jobs = [(STYLES[i % len(STYLES)], a.seed + i, mode, label, spec, a.max_time)
             for i in range(a.worlds) for mode in modes
-            for label, spec in variants if mode == "model" or "camera" not in spec]  # fmt: skip
+            for label, spec in variants if _runs(mode, spec)]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
     table = {mode: {label: tally([r for r in rows if r["variant"] == label and r["mode"] == mode])
-                    for label, spec in variants if mode == "model" or "camera" not in spec}
+                    for label, spec in variants if _runs(mode, spec)}
              for mode in modes}  # fmt: skip
     out = {"split": "train", "seed": a.seed, "worlds": a.worlds, "sweep": a.sweep, "modes": modes,
            "per_mode": table, "best_per_mode": {m: best_key(t) for m, t in table.items()},

@@ -210,7 +210,8 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     lidar.denoise_min_group, lidar.thin_pad_m = 1, 0.12
     cfg = lidar.costmap_config(base)
     assert cfg.denoise_min_group == 1 and cfg.thin_pad_m == 0.12
-    assert make_perception("oracle", RigConfig()).costmap_config(base) == base
+    # perfect masks: the base obstacle layer, with a lethal radius 5 cm beyond the robot's (round 14)
+    assert make_perception("oracle", RigConfig()).costmap_config(base) == replace(base, lethal_margin_m=0.05)
     # the camera (chosen on train-split worlds, rounds 9 and 13): base denoise, a lone cell kept from
     # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), the lidar's padding, and a
     # cell thin with up to 4 credible cells in its square (a pole's jittering junctions)
@@ -227,6 +228,30 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     assert camera.costmap_config(base).thin_pad_m == base.thin_pad_m
     camera.thin_max_cells = 6
     assert camera.costmap_config(base).thin_max_cells == 6
+
+
+def test_a_sensor_may_set_its_lethal_margin_and_stop_clearance() -> None:
+    from floorline.control.lqr import LQRConfig
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+
+    base, ctrl = CostmapConfig(robot_radius_m=0.2), LQRConfig()
+    camera = make_perception("classic", RigConfig())
+    # None (the default) keeps the base values and the speed floor is the sensor's
+    assert camera.costmap_config(base).lethal_margin_m == base.lethal_margin_m
+    assert camera.controller_config(ctrl).limits.stop_clearance_m == ctrl.limits.stop_clearance_m
+    camera.lethal_margin_m, camera.stop_clearance_m = 0.05, 0.24
+    assert camera.costmap_config(base).lethal_radius_m == pytest.approx(0.25)
+    limits = camera.controller_config(ctrl).limits
+    assert limits.stop_clearance_m == 0.24
+    assert limits.regulated_min_speed_mps == camera.regulated_min_speed_mps
+    # the regulation stops the robot inside the new clearance, where the base one let it creep
+    assert limits.speed(0.0, 0.0, 0.235, 5.0) == 0.0
+    assert ctrl.limits.speed(0.0, 0.0, 0.235, 5.0) > 0.0
+    # the oracle's chosen setting (train split, round 14)
+    oracle = make_perception("oracle", RigConfig())
+    assert oracle.costmap_config(base).lethal_radius_m == pytest.approx(0.25)
+    assert oracle.controller_config(ctrl).limits.stop_clearance_m == 0.24
 
 
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:

@@ -101,6 +101,12 @@ class Perception(abc.ABC):
     thin_wall_m: float | None = None
     thin_window_m: float | None = None
     thin_max_cells: int | None = None
+    #: This sensor's lethal margin (m, ``CostmapConfig.lethal_margin_m``) and the controller's stop
+    #: clearance (m, robot centre to the nearest obstacle cell's centre, ``SpeedLimits``); None keeps
+    #: the base value. The costmap measures clearance to cell centres, and a surface inside a 5 cm
+    #: cell may lie up to res/sqrt(2) = 3.5 cm nearer than its centre.
+    lethal_margin_m: float | None = None
+    stop_clearance_m: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -124,16 +130,19 @@ class Perception(abc.ABC):
             "thin_wall_m",
             "thin_window_m",
             "thin_max_cells",
+            "lethal_margin_m",
         )
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return replace(base, **given) if given else base
 
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
-        (``regulated_min_speed_mps``, m/s) in its speed policy."""
-        return replace(
-            base, limits=replace(base.limits, regulated_min_speed_mps=self.regulated_min_speed_mps)
-        )
+        (``regulated_min_speed_mps``, m/s) and, where set, its stop clearance (``stop_clearance_m``,
+        m) in its speed policy."""
+        limits = replace(base.limits, regulated_min_speed_mps=self.regulated_min_speed_mps)
+        if self.stop_clearance_m is not None:
+            limits = replace(limits, stop_clearance_m=self.stop_clearance_m)
+        return replace(base, limits=limits)
 
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
         return frame_obstacles(
@@ -282,6 +291,16 @@ class OraclePerception(Perception):
 
     name = "oracle"
     uses_camera = True
+    #: The costmap measures clearance to cell centres, and a surface in a 5 cm cell may lie up to
+    #: res/sqrt(2) = 3.5 cm nearer; with perfect masks a robot crept towards the base 0.22 m stop
+    #: clearance beside a mapped chair until it touched it. Stop at radius + 4 cm and keep the lethal
+    #: radius 1 cm beyond, as in the base setting. Chosen on train-split worlds
+    #: (benchmarks/choose_stack.py ``--sweep r13``, seeds 10840–10854, with the rotation shim: 14/15
+    #: against 11/13; ``--sweep r14``, seeds 10900–10919, round 13's defaults: 20/20 against 19/20,
+    #: the lost world a "controller" collision with a mapped chair). The same sweeps kept the base for
+    #: ``lidar`` (two time-outs in r13) and for ``model`` (6/20 against 8/20 in r14).
+    lethal_margin_m = 0.05
+    stop_clearance_m = 0.24
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
         frame = source.render()
