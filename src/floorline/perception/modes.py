@@ -292,8 +292,8 @@ class OraclePerception(Perception):
     name = "oracle"
     uses_camera = True
     #: The costmap measures clearance to cell centres, and a surface in a 5 cm cell may lie up to
-    #: res/sqrt(2) = 3.5 cm nearer; with perfect masks a robot crept towards the base 0.22 m stop
-    #: clearance beside a mapped chair until it touched it. Stop at radius + 4 cm and keep the lethal
+    #: res/sqrt(2) = 3.5 cm nearer, so a robot creeping towards the base 0.22 m stop may touch an
+    #: obstacle the map holds (round 13's probes). Stop at radius + 4 cm and keep the lethal
     #: radius 1 cm beyond, as in the base setting. Chosen on train-split worlds
     #: (benchmarks/choose_stack.py ``--sweep r13``, seeds 10840–10854, with the rotation shim: 14/15
     #: against 11/13; ``--sweep r14``, seeds 10900–10919, round 13's defaults: 20/20 against 19/20,
