@@ -10,9 +10,9 @@ same code with both set back to the base, one episode per world, to pair with a
 from __future__ import annotations
 
 import argparse
-import json
 import os
-from multiprocessing import Pool
+
+from _pool import episode_row, run_jobs
 
 
 def one(args: tuple[str, int, float]) -> dict:
@@ -28,8 +28,7 @@ def one(args: tuple[str, int, float]) -> dict:
     perception.lethal_margin_m = None  # None: the base costmap's and controller's values
     perception.stop_clearance_m = None
     res = run_world(world, rig, "oracle", max_time_s=max_time, seed=seed, perception=perception)
-    return {"world": world.name, "success": res.success, "cause": res.failure_cause,
-            "time_s": res.time_s, "replans": res.replans, "recoveries": res.recoveries}  # fmt: skip
+    return dict(episode_row(world.name, "base radius", res), replans=res.replans, recoveries=res.recoveries)
 
 
 def main() -> None:
@@ -40,9 +39,7 @@ def main() -> None:
     ap.add_argument("--max-time", type=float, default=120.0)
     a = ap.parse_args()
     lo, hi = (int(x) for x in a.seeds.split("-"))
-    with Pool(a.workers) as pool:
-        for row in pool.imap_unordered(one, [(a.style, s, a.max_time) for s in range(lo, hi + 1)]):
-            print(json.dumps(row), flush=True)
+    run_jobs(one, [(a.style, s, a.max_time) for s in range(lo, hi + 1)], a.workers)
 
 
 if __name__ == "__main__":
