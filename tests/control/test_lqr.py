@@ -104,3 +104,25 @@ def test_track_path_from_xy_estimates_heading_and_curvature():
     assert np.allclose(p.kappa[5:-5], 0.5, atol=1e-3)
     assert np.allclose(p.theta, phi, atol=1e-3)
     assert p.length == pytest.approx(4.0, rel=1e-4)
+
+
+@pytest.mark.parametrize("make", [LQRController, "pure_pursuit"])
+def test_a_new_path_object_is_tracked_afresh_even_at_a_reused_address(make):
+    """A tracker keeps its last arc length only for the same path object. The check used id(), and
+    CPython hands a freed path's address to the next one, so a new path sometimes inherited the old
+    arc length: here the windowed search would then look 4 m down the new path."""
+    if make == "pure_pursuit":
+        from floorline.control.pure_pursuit import PurePursuit as make
+    n = 201
+    s = np.linspace(0.0, 10.0, n)
+
+    def path_from(x0: float) -> TrackPath:
+        return TrackPath(x0 + s, np.zeros(n), np.zeros(n), np.zeros(n), s.copy())
+
+    pose = (6.0, 0.1, 0.0)
+    ctl = make()
+    ctl.command(pose, path_from(0.0))  # arc length 6 on a path that is freed at once
+    got = ctl.command(pose, path_from(6.0))  # the robot is at this path's start
+    want = make().command(pose, path_from(6.0))
+    assert got == pytest.approx(want, abs=1e-12)
+    assert ctl._s_last == pytest.approx(0.0, abs=1e-9)

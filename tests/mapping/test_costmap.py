@@ -395,3 +395,26 @@ def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padd
     assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.12, abs=1e-4)
     # without padding configured there is nothing to suspend
     assert not room_costmap(denoise_min_group=1).padding_active
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(20, 160), st.integers(20, 160), st.integers(0, 2**31 - 1))
+def test_capped_distance_is_bit_reproducible_and_equals_scipy(ny, nx, seed) -> None:
+    """The distance field is the same float32 bits on every call and for every buffer alignment, and
+    equals scipy's exact transform bit for bit. OpenCV's own result was not: on a 97 x 133 grid the
+    same input gave values one ulp apart on 168 of 300 calls, and that ulp changed episode outcomes."""
+    from floorline.mapping.costmap import _capped_edt
+
+    rng = np.random.default_rng(seed)
+    src = rng.random((ny, nx)) < 0.02
+    src[rng.integers(ny), rng.integers(nx)] = True
+    truth = np.minimum(
+        ndimage.distance_transform_edt(~src).astype(np.float32) * np.float32(0.05), np.float32(1.5)
+    )
+    keep = []  # allocations between calls move the buffers OpenCV is handed
+    for k in range(40):
+        keep.append(np.empty(int(rng.integers(1, 4000)), np.uint8))
+        buf = np.zeros(ny * nx + 16, dtype=bool)
+        view = buf[k % 16 : k % 16 + ny * nx].reshape(ny, nx)
+        view[:] = src
+        np.testing.assert_array_equal(_capped_edt(view, 0.05, 1.5), truth)

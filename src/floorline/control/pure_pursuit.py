@@ -43,12 +43,15 @@ class PurePursuit:
     def __init__(self, config: PurePursuitConfig | None = None) -> None:
         self.config = config or PurePursuitConfig()
         self._s_last: float | None = None
-        self._path_id: int | None = None
+        # The path itself, not its id(): CPython reuses a freed path's address for the next one,
+        # so an id() check kept the old path's arc length for a new path whenever the allocator
+        # happened to reuse it. That made episodes differ from run to run (BENCHMARKS, round 15).
+        self._path: TrackPath | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
 
     def reset(self) -> None:
         self._s_last = None
-        self._path_id = None
+        self._path = None
 
     def command(
         self,
@@ -59,8 +62,8 @@ class PurePursuit:
     ) -> tuple[float, float]:
         c, lim = self.config, self.config.limits
         x, y, yaw = (float(t) for t in np.asarray(pose, dtype=float).reshape(3))
-        if self._path_id != id(path):
-            self._s_last, self._path_id = None, id(path)
+        if self._path is not path:
+            self._s_last, self._path = None, path
         pp = path.nearest((x, y), self._s_last, c.window_m)
         self._s_last = pp.s
         d_goal = dist_to_goal_m

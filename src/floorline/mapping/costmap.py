@@ -186,7 +186,14 @@ def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[n
     if not sources.any():
         return np.full(sources.shape, cap, dtype=np.float32)
     d = cv2.distanceTransform((~sources).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return np.minimum(d * np.float32(res), np.float32(cap))
+    # OpenCV's last step (the square root) is not bit-reproducible: on some widths the same input
+    # gives results one float32 ulp apart from call to call, depending on the buffers' alignment
+    # (measured: 168 of 300 calls on a 97 x 133 grid). One ulp of clearance changed a robot's speed
+    # and, in obstacle fields, the episode's outcome from run to run (BENCHMARKS, round 15). The
+    # squared distance between cell centres is an integer (in cells²), so it is recovered exactly
+    # and its root taken again with numpy's correctly rounded sqrt.
+    d2 = np.rint(np.square(d, dtype=np.float64))
+    return np.minimum(np.sqrt(d2).astype(np.float32) * np.float32(res), np.float32(cap))
 
 
 def _box_count(mask: NDArray[np.bool_], side: int) -> NDArray[np.float32]:
