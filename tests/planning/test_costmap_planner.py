@@ -79,9 +79,12 @@ def test_cost_weight_prefers_the_wide_passage_over_the_narrow_short_one() -> Non
     # Two gaps: a narrow one on the straight line, a wide one 1.2 m aside.
     segs = [*ROOM, [4, 0, 4, 0.8], [4, 1.45, 4, 2.2], [4, 3.8, 4, 4]]
     prior = PriorMap.from_walls(segs, 0.1, (-0.05, -0.05, 8.05, 4.05))
-    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(1.0, 1.1))
-    short = plan_on_costmap(cm, (1.0, 1.1), (7.0, 1.1), CostmapPlannerConfig(cost_weight=0.0))
-    safe = plan_on_costmap(cm, (1.0, 1.1), (7.0, 1.1), CostmapPlannerConfig(cost_weight=10.0))
+    # Start and goal 1.5 m from the wall: pyastar2d charges a diagonal step like a straight one, so
+    # from farther away the detour through the wide gap would cost no more steps, and the "short"
+    # route would be a tie broken by the search order.
+    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(2.5, 1.1))
+    short = plan_on_costmap(cm, (2.5, 1.1), (5.5, 1.1), CostmapPlannerConfig(cost_weight=0.0))
+    safe = plan_on_costmap(cm, (2.5, 1.1), (5.5, 1.1), CostmapPlannerConfig(cost_weight=10.0))
 
     def y_at_wall(p):
         return p.reference.xy[np.argmin(np.abs(p.reference.xy[:, 0] - 4.0)), 1]
@@ -89,6 +92,34 @@ def test_cost_weight_prefers_the_wide_passage_over_the_narrow_short_one() -> Non
     assert 0.8 < y_at_wall(short) < 1.45
     assert 2.2 < y_at_wall(safe) < 3.8
     assert cm.clearance(safe.reference.xy).min() > cm.clearance(short.reference.xy).min()
+
+
+def test_a_gap_at_the_lethal_radius_is_taken_only_when_it_is_the_only_way() -> None:
+    """Two tiers: a gap whose best cells keep the lethal radius but not half a cell more is avoided
+    while a wider way exists, and still taken when it is the only way (cost weight 0, so only the
+    tiers decide)."""
+    y_at_wall = lambda p: p.reference.xy[np.argmin(np.abs(p.reference.xy[:, 0] - 4.0)), 1]  # noqa: E731
+    for walls, only_way in (([[4, 0, 4, 0.8], [4, 1.35, 4, 2.2], [4, 3.8, 4, 4]], False),
+                            ([[4, 0, 4, 0.8], [4, 1.35, 4, 4]], True)):  # fmt: skip
+        prior = PriorMap.from_walls([*ROOM, *walls], 0.1, (-0.05, -0.05, 8.05, 4.05))
+        cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(2.5, 1.05))
+        lethal, res = cm.config.lethal_radius_m, cm.resolution
+        # the precondition, read off the costmap: the narrow gap's best cells lie between the tiers
+        clear = cm.clearance_grid()
+        r0, c0 = (int(v[0]) for v in cm.cell_of(np.array([4.0, 0.8])))
+        r1, _ = (int(v[0]) for v in cm.cell_of(np.array([4.0, 1.35])))
+        peak = float(clear[r0 : r1 + 1, c0 - 1 : c0 + 2].max(axis=0).min())
+        assert lethal <= peak < lethal + 0.5 * res
+        one = plan_on_costmap(
+            cm, (2.5, 1.05), (5.5, 1.05), CostmapPlannerConfig(cost_weight=0.0, route_margin_cells=0)
+        )
+        two = plan_on_costmap(cm, (2.5, 1.05), (5.5, 1.05), CostmapPlannerConfig(cost_weight=0.0))
+        assert 0.8 < y_at_wall(one) < 1.35  # one tier: the short way through the narrow gap
+        if only_way:
+            assert 0.8 < y_at_wall(two) < 1.35
+        else:
+            assert 2.2 < y_at_wall(two) < 3.8
+            assert cm.clearance(two.cells_xy).min() >= lethal + 0.5 * res - 1e-6
 
 
 def test_start_inside_a_lethal_zone_can_still_leave() -> None:

@@ -7,7 +7,16 @@ plan lacks, a replan searches the costmap's master grid (0.05 m): the cell cost 
     w(c) = ∞                                          (lethal: clearance < robot radius + margin)
 
 so a route prefers wide passages but takes a narrow one when that is the only way, and never one the
-local planner will refuse (both treat ``clearance < lethal radius`` as a collision). The search is
+local planner will refuse (both treat ``clearance < lethal radius`` as a collision).
+
+**Two tiers.** A* tests clearance at cell centres; the local planner's DP tests it at samples every
+5 cm across the reference, read from the same field by bilinear interpolation, so a sample may lie
+half a cell from the nearest route cell, and the clearance falls by up to 1 m per metre of offset. A
+gap whose best cells keep exactly the lethal radius is open to A* and shut to the DP: in a train-split
+field (field-train-10960, `oracle`) the robot replanned through such a gap 60 times in 80 s, each
+route refused. So the search first treats cells with less than ``lethal + route_margin_cells · res``
+as lethal, and falls back to the lethal radius alone only when that finds no route: a narrow gap that
+is the only way is still tried. The search is
 pyastar2d's compiled A* (8-connected; every w ≥ 1 keeps its heuristic admissible), not a new
 hand-written one. pyastar2d charges a diagonal step like a straight one (Chebyshev length), so its
 cell routes zig-zag; the first step below pulls them taut. The cell route becomes a reference line in
@@ -46,12 +55,16 @@ class CostmapPlannerConfig:
         waypoint_spacing_m: spacing of the thinned waypoints (m).
         smooth_window: mean-filter window (odd, waypoints).
         goal_snap_m: a goal inside the lethal zone moves to the nearest free cell within this (m).
+        route_margin_cells: the search first asks every cell of the route for this many cells of
+            clearance beyond the lethal radius, and only when no such route exists takes one that
+            merely keeps the lethal radius (module docstring, "two tiers"). 0: one tier.
     """
 
     cost_weight: float = 3.0
     waypoint_spacing_m: float = 0.3
     smooth_window: int = 5
     goal_snap_m: float = 0.3
+    route_margin_cells: float = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,8 +130,6 @@ def plan_on_costmap(
 
     Raises :class:`NoRouteError` when no route exists (the navigator then runs its recovery).
     """
-    import pyastar2d
-
     cfg = config if config is not None else CostmapPlannerConfig()
     start = np.asarray(start_xy, dtype=float).reshape(2)
     goal = np.asarray(goal_xy, dtype=float).reshape(2)
@@ -135,6 +146,53 @@ def plan_on_costmap(
 
     sr, sc = cell(start, "robot")
     gr, gc = cell(goal, "goal")
+    route = None
+    margin = max(cfg.route_margin_cells, 0.0) * res
+    tiers = ([lethal + margin] if margin > 0 else []) + [lethal]
+    for k_tier, need in enumerate(tiers):
+        if need == lethal:
+            w_t = w
+        else:
+            # The goal's own neighbourhood keeps the lethal radius alone: a goal beside a wall is
+            # not an obstacle to avoid, and snapping it would move the goal.
+            near_goal = np.zeros_like(clear, dtype=bool)
+            kg = int(np.ceil(margin / res)) + 1
+            near_goal[max(gr - kg, 0) : gr + kg + 1, max(gc - kg, 0) : gc + kg + 1] = True
+            w_t = np.where((clear < need) & ~near_goal, np.float32(np.inf), w)
+        last = k_tier == len(tiers) - 1
+        route = _search(w_t, (sr, sc), (gr, gc), need, res, cfg, goal, raise_on_goal=last)
+        if route is not None:
+            break
+    if route is None:
+        raise NoRouteError(
+            f"no route from {tuple(np.round(start, 2))} to {tuple(np.round(goal, 2))} through cells "
+            f"with at least {lethal:.2f} m clearance"
+        )
+    route = np.asarray(route, dtype=np.int64)
+    cost = float(np.sum(w[route[:, 0], route[:, 1]]))
+    cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
+    cells_xy[0], cells_xy[-1] = start, goal
+    del clear
+    # The later steps keep the lethal radius itself: a shortcut may meet no higher cost than the
+    # stretch it replaces, so it cannot cut back into a gap the stricter tier avoided.
+    pulled = _pull_string(costmap, cells_xy, lethal)
+    waypoints = _thin(_densify(pulled, cfg.waypoint_spacing_m), cfg.waypoint_spacing_m)
+    smooth = _smooth_keeping_clear(costmap, waypoints, cfg.smooth_window, lethal)
+    reference = _spline_keeping_clear(costmap, smooth, waypoints, lethal)
+    return CostmapPath(cells_xy=cells_xy, waypoints=smooth, reference=reference, cost=cost)
+
+
+def _search(w: NDArray[np.float32], start_rc: tuple[int, int], goal_rc: tuple[int, int], lethal: float,
+            res: float, cfg: CostmapPlannerConfig, goal: NDArray[np.float64],
+            raise_on_goal: bool) -> NDArray[np.int64] | None:  # fmt: skip
+    """pyastar2d's A* on the weights ``w`` (∞: lethal for this tier; changed in place), or None
+    without a route. The robot may leave its own lethal disc; a goal inside the lethal zone snaps to a free cell near it
+    (else :class:`NoRouteError` on the last tier, None on a stricter one)."""
+    import pyastar2d
+
+    ny, nx = w.shape
+    sr, sc = start_rc
+    gr, gc = goal_rc
     # The robot may stand inside the lethal zone of something it has just seen: let it leave the disc
     # around itself at a high (finite) cost rather than finding no route at all.
     rr, cc = np.ogrid[:ny, :nx]
@@ -148,25 +206,17 @@ def plan_on_costmap(
         gw = (slice(max(gr - kg, 0), min(gr + kg + 1, ny)), slice(max(gc - kg, 0), min(gc + kg + 1, nx)))
         fr, fc = np.nonzero(np.isfinite(w[gw]))
         if len(fr) == 0:
-            raise NoRouteError(f"the goal {tuple(np.round(goal, 3))} lies inside an obstacle's lethal zone")
+            if raise_on_goal:
+                raise NoRouteError(
+                    f"the goal {tuple(np.round(goal, 3))} lies inside an obstacle's lethal zone"
+                )
+            return None
         j = int(np.argmin((fr + gw[0].start - gr) ** 2 + (fc + gw[1].start - gc) ** 2))
         gr, gc = int(fr[j] + gw[0].start), int(fc[j] + gw[1].start)
     route = pyastar2d.astar_path(w, (sr, sc), (gr, gc), allow_diagonal=True)
     if route is None or len(route) == 0:
-        raise NoRouteError(
-            f"no route from {tuple(np.round(start, 2))} to {tuple(np.round(goal, 2))} through cells "
-            f"with at least {lethal:.2f} m clearance"
-        )
-    route = np.asarray(route, dtype=np.int64)
-    cost = float(np.sum(w[route[:, 0], route[:, 1]]))
-    cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
-    cells_xy[0], cells_xy[-1] = start, goal
-    del clear
-    pulled = _pull_string(costmap, cells_xy, lethal)
-    waypoints = _thin(_densify(pulled, cfg.waypoint_spacing_m), cfg.waypoint_spacing_m)
-    smooth = _smooth_keeping_clear(costmap, waypoints, cfg.smooth_window, lethal)
-    reference = _spline_keeping_clear(costmap, smooth, waypoints, lethal)
-    return CostmapPath(cells_xy=cells_xy, waypoints=smooth, reference=reference, cost=cost)
+        return None
+    return np.asarray(route, dtype=np.int64)
 
 
 def _segment_ok(costmap: LayeredCostmap, a: NDArray[np.float64], b: NDArray[np.float64], lethal: float,
