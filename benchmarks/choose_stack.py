@@ -51,6 +51,13 @@ SWEEPS = {
     "r14": (("round 13 defaults", {}),
             ("camera stop 0.24 m, lethal 0.25 m", {"camera_modes": {"stop_clearance_m": 0.24,
                                                                     "lethal_margin_m": 0.05}})),
+    # round 15: with episodes now reproducible, the oracle's field time-outs were probed on a train
+    # field (field-train-10960): 60 replans in 80 s through one gap whose best cells keep exactly the
+    # lethal radius, each route refused by the local planner's DP, which reads the clearance between
+    # cell centres. The replanner first asks for half a cell more (``route_margin_cells``) and takes
+    # such a gap only when it is the only way; fields weigh double, as the defect lives there
+    "r15": (("one tier (round 14)", {"replanner": {"route_margin_cells": 0.0}}),
+            ("two tiers", {})),
 }  # fmt: skip
 
 
@@ -86,6 +93,10 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
         for name, value in spec.get("camera_modes", {}).items():
             setattr(perception, name, value)
     stack = StackConfig(**spec.get("stack", {}))
+    if spec.get("replanner"):
+        from floorline.planning.costmap_planner import CostmapPlannerConfig
+
+        stack = replace(stack, replanner=CostmapPlannerConfig(**spec["replanner"]))
     geo = spec.get("geometry", {})
     if geo:
         # as the episode runner builds them (each sensor's obstacle layer and speed floor), with the
@@ -110,12 +121,14 @@ def main() -> None:
     ap.add_argument("--max-time", type=float, default=120.0)
     ap.add_argument("--sweep", choices=sorted(SWEEPS), default="r13")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--styles", default=",".join(STYLES), help="world styles in turn, repeats allowed")
     a = ap.parse_args()
+    styles = [s.strip() for s in a.styles.split(",") if s.strip()]
     modes = [m.strip() for m in a.modes.split(",") if m.strip()]
     variants = SWEEPS[a.sweep]
     # a camera-only variant runs in the camera mode(s) alone (``_runs``)
     # world by world, so that a sweep stopped early holds every variant on the same worlds
-    jobs = [(STYLES[i % len(STYLES)], a.seed + i, mode, label, spec, a.max_time)
+    jobs = [(styles[i % len(styles)], a.seed + i, mode, label, spec, a.max_time)
             for i in range(a.worlds) for mode in modes
             for label, spec in variants if _runs(mode, spec)]  # fmt: skip
     rows = run_jobs(run_one, jobs, a.workers)
