@@ -418,3 +418,8 @@ def test_capped_distance_is_bit_reproducible_and_equals_scipy(ny, nx, seed) -> N
         view = buf[k % 16 : k % 16 + ny * nx].reshape(ny, nx)
         view[:] = src
         np.testing.assert_array_equal(_capped_edt(view, 0.05, 1.5), truth)
+    # a cap of more than 2^10 cells takes the float64 path, with the same result
+    far = np.minimum(
+        ndimage.distance_transform_edt(~src).astype(np.float32) * np.float32(0.05), np.float32(60.0)
+    )
+    np.testing.assert_array_equal(_capped_edt(src, 0.05, 60.0), far)

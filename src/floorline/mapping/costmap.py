@@ -191,9 +191,19 @@ def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[n
     # (measured: 168 of 300 calls on a 97 x 133 grid). One ulp of clearance changed a robot's speed
     # and, in obstacle fields, the episode's outcome from run to run (BENCHMARKS, round 15). The
     # squared distance between cell centres is an integer (in cells²), so it is recovered exactly
-    # and its root taken again with numpy's correctly rounded sqrt.
-    d2 = np.rint(np.square(d, dtype=np.float64))
-    return np.minimum(np.sqrt(d2).astype(np.float32) * np.float32(res), np.float32(cap))
+    # and its root taken again with numpy's correctly rounded sqrt. In place and in float32 (0.1 ms
+    # on a 280² window; float64 cost 1 ms): capped first, d² stays below 2^20, where a float32 square
+    # one ulp off still rounds to the right integer.
+    cap_cells = cap / res + 1.5
+    if cap_cells * cap_cells >= 2.0**20:
+        d2 = np.rint(np.square(d, dtype=np.float64))
+        return np.minimum(np.sqrt(d2).astype(np.float32) * np.float32(res), np.float32(cap))
+    np.minimum(d, np.float32(cap_cells), out=d)
+    np.multiply(d, d, out=d)
+    np.rint(d, out=d)
+    np.sqrt(d, out=d)
+    d *= np.float32(res)
+    return np.minimum(d, np.float32(cap), out=d)
 
 
 def _box_count(mask: NDArray[np.bool_], side: int) -> NDArray[np.float32]:
