@@ -150,16 +150,15 @@ def plan_on_costmap(
     margin = max(cfg.route_margin_cells, 0.0) * res
     tiers = ([lethal + margin] if margin > 0 else []) + [lethal]
     for k_tier, need in enumerate(tiers):
-        if need == lethal:
-            w_t = w
-        else:
+        last = k_tier == len(tiers) - 1
+        w_t = w
+        if not last:
+            w_t = np.where(clear < need, np.float32(np.inf), w)
             # The goal's own neighbourhood keeps the lethal radius alone: a goal beside a wall is
             # not an obstacle to avoid, and snapping it would move the goal.
-            near_goal = np.zeros_like(clear, dtype=bool)
             kg = int(np.ceil(margin / res)) + 1
-            near_goal[max(gr - kg, 0) : gr + kg + 1, max(gc - kg, 0) : gc + kg + 1] = True
-            w_t = np.where((clear < need) & ~near_goal, np.float32(np.inf), w)
-        last = k_tier == len(tiers) - 1
+            near_goal = (slice(max(gr - kg, 0), gr + kg + 1), slice(max(gc - kg, 0), gc + kg + 1))
+            w_t[near_goal] = w[near_goal]
         route = _search(w_t, (sr, sc), (gr, gc), need, res, cfg, goal, raise_on_goal=last)
         if route is not None:
             break
