@@ -58,6 +58,11 @@ SWEEPS = {
     # such a gap only when it is the only way; fields weigh double, as the defect lives there
     "r15": (("one tier (round 14)", {"replanner": {"route_margin_cells": 0.0}}),
             ("two tiers", {})),
+    # round 16: r15 chose the two tiers with ``oracle``; ``model`` was never swept with them and
+    # ``lidar`` lost a world (11030-11053). The same pair for the other two sensors, on fresh train
+    # worlds, styles equally weighted, before any per-sensor choice is made
+    "r16": (("one tier", {"replanner": {"route_margin_cells": 0.0}}),
+            ("two tiers (round 15)", {})),
 }  # fmt: skip
 
 
