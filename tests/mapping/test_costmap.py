@@ -423,3 +423,35 @@ def test_capped_distance_is_bit_reproducible_and_equals_scipy(ny, nx, seed) -> N
         ndimage.distance_transform_edt(~src).astype(np.float32) * np.float32(0.05), np.float32(60.0)
     )
     np.testing.assert_array_equal(_capped_edt(src, 0.05, 60.0), far)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.floats(0.01, 0.2), st.integers(0, 2**31 - 1))
+def test_compiled_bilinear_equals_numpy_bit_for_bit_and_is_exact_on_a_plane(ny, nx, res, seed) -> None:
+    """The compiled interpolation gives numpy's bits (inside, outside, at the rim, for NaN points and
+    for strided fields), and both reproduce a plane exactly, which bilinear interpolation must."""
+    from floorline.mapping.costmap import _bilinear, _bilinear_numpy
+
+    rng = np.random.default_rng(seed)
+    origin = rng.uniform(-5, 5, 2)
+    field_ = rng.random((ny + 2, nx + 2)).astype(np.float32)[1:-1, 1:-1]  # a strided view, as the static layer's
+    span = np.array([nx, ny]) * res
+    xy = origin + rng.uniform(-0.3, 1.3, (300, 2)) * span
+    xy[:3] = [[np.nan, 0.0], [0.0, np.inf], [np.nan, np.nan]]
+    xy[3] = origin  # the lower-left rim
+    xy[4] = origin + span  # the upper-right rim
+    np.testing.assert_array_equal(
+        _bilinear(field_, origin, res, xy, 7.5), _bilinear_numpy(field_, origin, res, xy, 7.5)
+    )
+    one = xy[5:6]
+    np.testing.assert_array_equal(
+        _bilinear(field_, origin, res, one, 7.5), _bilinear_numpy(field_, origin, res, one, 7.5)
+    )
+    if nx >= 2 and ny >= 2:
+        # a plane sampled at the cell centres, queried between the outermost centres
+        cx = origin[0] + (np.arange(nx) + 0.5) * res
+        cy = origin[1] + (np.arange(ny) + 0.5) * res
+        plane = (0.3 * cx[None, :] - 1.7 * cy[:, None] + 2.0).astype(np.float64)
+        q = np.column_stack([rng.uniform(cx[0], cx[-1], 50), rng.uniform(cy[0], cy[-1], 50)])
+        np.testing.assert_allclose(_bilinear(plane, origin, res, q, 0.0), 0.3 * q[:, 0] - 1.7 * q[:, 1] + 2.0,
+                                   atol=1e-9)  # fmt: skip

@@ -107,3 +107,52 @@ def test_state_formulas_against_a_sampled_curve():
     assert np.allclose(yaw3, yaw[idx], atol=2e-5)
     kerr = np.abs(k3 - kappa[idx])
     assert np.median(kerr) < 1e-5 and np.quantile(kerr, 0.9) < 1e-3
+
+
+def test_a_repeated_single_point_projection_is_served_from_the_memo_unchanged():
+    """The stack projects the robot's position up to three times a cycle; the memo returns the same
+    bits as a fresh projection, and a new point (or a different iteration budget) is projected anew."""
+    from floorline.planning import frenet
+
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 0.0], [6.0, 2.0]]))
+    p = np.array([[2.1, 1.4]])
+    first = frenet.project(ref, p)
+    calls = []
+    real = frenet._project
+    try:
+        frenet._project = lambda *a: calls.append(a) or real(*a)
+        again = frenet.project(ref, p.copy())
+        assert calls == []  # served from the memo
+        np.testing.assert_array_equal(again, first)
+        again[0] = -1.0  # the caller owns its array: the memo is not changed through it
+        np.testing.assert_array_equal(frenet.project(ref, p), first)
+        other = frenet.project(ref, np.array([[3.0, 0.2]]))
+        assert len(calls) == 1
+        np.testing.assert_array_equal(other, real(ref, np.array([[3.0, 0.2]]), 40))
+        frenet.project(ref, np.array([[3.0, 0.2]]), iterations=5)
+        assert len(calls) == 2
+    finally:
+        frenet._project = real
+    # a fresh line has its own memo: the same point projects onto it afresh
+    ref2 = ReferenceLine.from_waypoints(np.array([[0.0, 1.0], [6.0, 1.0]]))
+    np.testing.assert_allclose(ref2.s_of_t(frenet.project(ref2, p)), [2.1], atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 25), st.integers(1, 40))
+def test_compiled_newton_equals_the_numpy_iteration_bit_for_bit(seed, n_wp, n_pts):
+    """The compiled projection gives the numpy iteration's bits, points near the line, far from it and
+    beyond its ends included (the bracket-end and bisection branches)."""
+    from floorline.planning import frenet
+
+    rng = np.random.default_rng(seed)
+    wp = np.cumsum(rng.uniform(-1.0, 1.0, (n_wp, 2)), axis=0)
+    wp = wp[np.concatenate([[True], np.linalg.norm(np.diff(wp, axis=0), axis=1) > 0.05])]
+    if len(wp) < 2:
+        return
+    ref = ReferenceLine.from_waypoints(wp)
+    pts = wp[rng.integers(len(wp), size=n_pts)] + rng.normal(0.0, rng.choice([0.05, 0.5, 3.0]), (n_pts, 2))
+    _, k = ref.tree.query(pts)
+    np.testing.assert_array_equal(
+        frenet._project(ref, pts, 40), frenet._newton_numpy(ref, pts, np.asarray(k, dtype=np.int64), 40)
+    )
