@@ -434,7 +434,8 @@ def test_compiled_bilinear_equals_numpy_bit_for_bit_and_is_exact_on_a_plane(ny, 
 
     rng = np.random.default_rng(seed)
     origin = rng.uniform(-5, 5, 2)
-    field_ = rng.random((ny + 2, nx + 2)).astype(np.float32)[1:-1, 1:-1]  # a strided view, as the static layer's
+    # a strided view, as the static layer's
+    field_ = rng.random((ny + 2, nx + 2)).astype(np.float32)[1:-1, 1:-1]
     span = np.array([nx, ny]) * res
     xy = origin + rng.uniform(-0.3, 1.3, (300, 2)) * span
     xy[:3] = [[np.nan, 0.0], [0.0, np.inf], [np.nan, np.nan]]
