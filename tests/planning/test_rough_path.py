@@ -6,6 +6,8 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from floorline.planning.reference_line import ReferenceLine
 from floorline.planning.rough_path import (
@@ -98,3 +100,26 @@ def test_free_beyond_the_goal():
     st = 25.0 + np.arange(51) * cfg.ds
     g = lateral_grid(STRAIGHT, st, lateral_samples(cfg), obstacle_tree(pts), 2.0, free_beyond_s=30.25)
     assert rough_path(g, 0.0, cfg).ok
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 40), st.integers(1, 60), st.integers(0, 7), st.floats(0.0, 0.9),
+       st.booleans(), st.integers(0, 2**31 - 1))  # fmt: skip
+def test_compiled_dp_equals_the_numpy_station_loop_bit_for_bit(n, J, K, blocked, nans, seed):
+    """Costs and choices agree exactly, blocked (inf) samples, unreachable rows and NaN included."""
+    from floorline.planning import rough_path as rp
+
+    rng = np.random.default_rng(seed)
+    node = rng.random((n, J)) * 5.0
+    node[rng.random((n, J)) < blocked] = np.inf
+    if nans:
+        node[rng.random((n, J)) < 0.05] = np.nan
+    edge = np.abs(np.arange(-K, K + 1)) * 0.1
+    a = np.full((n, J), np.inf)
+    a[1] = node[1] + rng.random(J)
+    b, ch_a, ch_b = a.copy(), np.zeros((n, J), np.int64), np.zeros((n, J), np.int64)
+    with np.errstate(invalid="ignore"):
+        rp._dp_numpy(a, ch_a, node, edge)
+    rp._dp_kernel()(b, ch_b, node, edge)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ch_a, ch_b)

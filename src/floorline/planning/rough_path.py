@@ -28,6 +28,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.spatial import cKDTree
 
+from floorline.compiled import lazy_kernel
 from floorline.planning.reference_line import ReferenceLine
 
 
@@ -173,17 +174,11 @@ def rough_path(
     # Station 1 from the exact start (which may lie between samples or outside the grid).
     step0 = np.abs(lg - l_start)
     cost[1] = np.where(step0 <= c.max_step + 1e-9, node[1] + c.w3 * step0, np.inf)
-    # buf holds cost[i−1] padded with inf; its sliding window view is cost[i−1, j + offsets[o]].
-    buf = np.full(J + 2 * K, np.inf)
-    window = sliding_window_view(buf, 2 * K + 1)
-    cand = np.empty((J, 2 * K + 1))
-    cols = np.arange(J)
-    for i in range(2, n):
-        buf[K : K + J] = cost[i - 1]
-        np.add(window, edge[None, :], out=cand)
-        o = cand.argmin(axis=1)
-        choice[i] = o
-        np.add(node[i], cand[cols, o], out=cost[i])
+    kernel = _dp_kernel()
+    if kernel is not None:
+        kernel(cost, choice, node, edge)
+    else:  # pragma: no cover - numba is a dependency
+        _dp_numpy(cost, choice, node, edge)
     # Once a station is unreachable every later one is too: the last finite row ends the chain.
     finite_rows = np.isfinite(cost).any(axis=1)
     finite_rows[0] = True
@@ -212,3 +207,51 @@ def rough_path(
         reached=last + 1,
         cost=total if ok else float("inf"),
     )
+
+
+def _dp_numpy(cost: np.ndarray, choice: np.ndarray, node: np.ndarray, edge: np.ndarray) -> None:
+    """Stations 2.. of the DP in place: ``cost[i, j] = node[i, j] + min_o (cost[i−1, j + o − K] +
+    edge[o])`` (inf beyond the grid), ``choice[i, j]`` the first minimising ``o``."""
+    n, J = cost.shape
+    K = (len(edge) - 1) // 2
+    # buf holds cost[i−1] padded with inf; its sliding window view is cost[i−1, j + offsets[o]].
+    buf = np.full(J + 2 * K, np.inf)
+    window = sliding_window_view(buf, 2 * K + 1)
+    cand = np.empty((J, 2 * K + 1))
+    cols = np.arange(J)
+    for i in range(2, n):
+        buf[K : K + J] = cost[i - 1]
+        np.add(window, edge[None, :], out=cand)
+        o = cand.argmin(axis=1)
+        choice[i] = o
+        np.add(node[i], cand[cols, o], out=cost[i])
+
+
+def _build_dp(numba):  # type: ignore[no-untyped-def]
+    """:func:`_dp_numpy` as loops: the same sums, and the candidate ``argmin`` takes (the first NaN
+    if there is one, else the first minimum; offset 0 when all are inf), so the two agree bit for
+    bit (tested)."""
+
+    @numba.njit(cache=True, nogil=True)
+    def dp(cost, choice, node, edge):  # type: ignore[no-untyped-def]
+        n, J = cost.shape
+        n_off = len(edge)
+        K = (n_off - 1) // 2
+        for i in range(2, n):
+            for j in range(J):
+                best_o = 0
+                best = np.inf if j - K < 0 else cost[i - 1, j - K] + edge[0]
+                for o in range(1, n_off):
+                    jj = j + o - K
+                    v = np.inf if (jj < 0 or jj >= J) else cost[i - 1, jj] + edge[o]
+                    if best == best and (v < best or v != v):
+                        best, best_o = v, o
+                choice[i, j] = best_o
+                cost[i, j] = node[i, j] + best
+        return cost
+
+    return dp
+
+
+#: the compiled DP (``floorline.compiled``)
+_dp_kernel = lazy_kernel(_build_dp)
