@@ -57,12 +57,14 @@ SWEEPS = {
     # cell centres. The replanner first asks for half a cell more (``route_margin_cells``) and takes
     # such a gap only when it is the only way; fields weigh double, as the defect lives there
     "r15": (("one tier (round 14)", {"replanner": {"route_margin_cells": 0.0}}),
-            ("two tiers", {})),
+            ("two tiers", {"replanner": {"route_margin_cells": 0.5}})),
     # round 16: r15 chose the two tiers with ``oracle``; ``model`` was never swept with them and
     # ``lidar`` lost a world (11030-11053). The same pair for the other two sensors, on fresh train
-    # worlds, styles equally weighted, before any per-sensor choice is made
+    # worlds, styles equally weighted, before any per-sensor choice is made (round 16 adopted one
+    # tier for the camera segmenters, ``SegmenterPerception.route_margin_cells``; both rows name
+    # their margin, as the sensor's default now differs)
     "r16": (("one tier", {"replanner": {"route_margin_cells": 0.0}}),
-            ("two tiers (round 15)", {})),
+            ("two tiers (round 15)", {"replanner": {"route_margin_cells": 0.5}})),
 }  # fmt: skip
 
 

@@ -146,3 +146,28 @@ def test_bundled_model_perception_reports_confidence_weights(room_box) -> None:
     assert np.all(obs.weights[~obs.rays.is_obstacle] == 1.0)  # clearing is never slowed
     assert obs.rays.is_obstacle.any()  # the far wall (and the box) are seen
     assert np.median(obs.weights[obs.rays.is_obstacle]) > 0.8  # ... and the network is sure of them
+
+
+def test_each_sensor_sets_its_replanner_tier_and_a_callers_replanner_wins() -> None:
+    """The camera segmenters route with one tier, the lidar and the oracle with two (round 16's
+    train sweep); the episode runner hands each sensor's to the stack unless the caller gave one."""
+    from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
+    from floorline.navigation.stack import StackConfig
+    from floorline.perception.modes import make_perception
+    from floorline.planning.costmap_planner import CostmapPlannerConfig
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    rig, base = RigConfig(), CostmapPlannerConfig()
+    assert make_perception("classic", rig).replanner_config(base).route_margin_cells == 0.0
+    for mode in ("lidar", "oracle", "blind"):
+        assert make_perception(mode, rig).replanner_config(base) == base
+    world = generate_world("office", 5, "train")
+    camera = make_perception("classic", rig)
+    runner = EpisodeRunner(world, rig, camera)
+    assert runner.stack.replanner_config.route_margin_cells == 0.0
+    runner = EpisodeRunner(world, rig, make_perception("lidar", rig))
+    assert runner.stack.replanner_config.route_margin_cells == base.route_margin_cells == 0.5
+    given = StackConfig(replanner=CostmapPlannerConfig(route_margin_cells=1.0))
+    runner = EpisodeRunner(world, rig, camera, config=EpisodeConfig(stack=given))
+    assert runner.stack.replanner_config.route_margin_cells == 1.0

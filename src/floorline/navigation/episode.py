@@ -39,6 +39,7 @@ from floorline.mapping.prior_map import PriorMap
 from floorline.navigation.metrics import shortest_path_length, spl
 from floorline.navigation.stack import Event, NavigationStack, StackConfig, StepInfo
 from floorline.perception.modes import Observation, Perception, make_perception
+from floorline.planning.costmap_planner import CostmapPlannerConfig
 from floorline.planning.local_planner import LocalPlan
 from floorline.planning.reference_line import ReferenceLine
 from floorline.rig import RigConfig
@@ -271,6 +272,8 @@ class EpisodeRunner:
             stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
         if stack_cfg.controller is None:  # likewise the controller's speed policy
             stack_cfg = replace(stack_cfg, controller=perception.controller_config(LQRConfig()))
+        if stack_cfg.replanner is None:  # and the replanner's first tier
+            stack_cfg = replace(stack_cfg, replanner=perception.replanner_config(CostmapPlannerConfig()))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------

@@ -84,7 +84,9 @@ class StackConfig:
             train-split worlds (benchmarks/choose_stack.py ``--sweep r13``, seeds 10840–10854) the
             shim at π/4 won one world (with the oracle) and lost five: one with the lidar (a plant
             above the scan plane), two with the oracle, two with the camera.
-        costmap, replanner, progress, recovery: the layers' settings.
+        costmap, progress, recovery: the layers' settings.
+        replanner: the cost-aware replanner's settings (None: ``CostmapPlannerConfig()``; the
+            episode runner fills in the sensor's, ``Perception.replanner_config``).
         planner: the local planner's settings (None: derived from the rig and the buffer).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
             runner fills in the sensor's, ``Perception.controller_config``).
@@ -102,7 +104,7 @@ class StackConfig:
     rotate_disengage_rad: float = math.pi / 8
     rotate_sample_m: float = 0.5
     costmap: CostmapConfig | None = None
-    replanner: CostmapPlannerConfig = field(default_factory=CostmapPlannerConfig)
+    replanner: CostmapPlannerConfig | None = None
     progress: ProgressConfig = field(default_factory=ProgressConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     planner: LocalPlannerConfig | None = None
@@ -184,6 +186,7 @@ class NavigationStack:
         radius = rig.robot.radius_m
         cm_cfg = cfg.costmap if cfg.costmap is not None else CostmapConfig(robot_radius_m=radius)
         self.costmap = LayeredCostmap(prior, cm_cfg, start_xy=start[:2])
+        self.replanner_config = cfg.replanner if cfg.replanner is not None else CostmapPlannerConfig()
         self.planner_config = cfg.planner or LocalPlannerConfig(
             radius=radius, buffer=cfg.preferred_buffer_m, margin=cm_cfg.lethal_margin_m
         )
@@ -258,7 +261,7 @@ class NavigationStack:
         """Cost-aware A* on the costmap from the robot to the goal; False (and an event) if none."""
         self._last_replan_t = t
         try:
-            path = plan_on_costmap(self.costmap, pose[:2], self.goal, self.config.replanner)
+            path = plan_on_costmap(self.costmap, pose[:2], self.goal, self.replanner_config)
         except (NoRouteError, PlanningError) as exc:
             self._event(t, "no_route", cause, str(exc))
             return False

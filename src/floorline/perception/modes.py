@@ -31,6 +31,7 @@ from floorline.rig import RigConfig
 if TYPE_CHECKING:
     from floorline.control.lqr import LQRConfig
     from floorline.mapping.costmap import CostmapConfig
+    from floorline.planning.costmap_planner import CostmapPlannerConfig
 
 MODES = ("model", "classic", "oracle", "lidar", "blind")
 
@@ -107,6 +108,9 @@ class Perception(abc.ABC):
     #: cell may lie up to res/sqrt(2) = 3.5 cm nearer than its centre.
     lethal_margin_m: float | None = None
     stop_clearance_m: float | None = None
+    #: The cost-aware replanner's first-tier margin for this sensor (cells,
+    #: ``CostmapPlannerConfig.route_margin_cells``); None keeps the base value (two tiers, 0.5).
+    route_margin_cells: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -134,6 +138,12 @@ class Perception(abc.ABC):
         )
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return replace(base, **given) if given else base
+
+    def replanner_config(self, base: CostmapPlannerConfig) -> CostmapPlannerConfig:
+        """The replanner's settings with this sensor's first-tier margin, where set."""
+        if self.route_margin_cells is None:
+            return base
+        return replace(base, route_margin_cells=self.route_margin_cells)
 
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
@@ -198,6 +208,14 @@ class SegmenterPerception(Perception):
     #: 7/15 against 5/14 for 2 cells (3 worlds won, 1 lost), and 9/15 against 3/15 with the rotation
     #: shim on.
     thin_max_cells = 4
+    #: One tier for the camera segmenters: the replanner takes a gap at the lethal radius when it is
+    #: the shorter way, instead of first asking for half a cell more. The second tier was chosen with
+    #: ``oracle`` (round 15); for ``model`` on 30 train-split worlds (benchmarks/choose_stack.py
+    #: ``--sweep r16``, seeds 11200–11229) one tier reached 14/30 with 14 collisions, two tiers 12/30
+    #: with 15 (won 3, lost 5; most of them collisions with unmapped coat stands on the changed
+    #: routes), while ``lidar`` kept two tiers (27/30 against 26/30). The ``classic`` segmenter takes
+    #: the same setting without a sweep.
+    route_margin_cells = 0.0
     #: Least weight of an obstacle ray, in [0, 1): the weight becomes ``floor + (1 − floor)·w``. The
     #: rows above a *low* obstacle (a coat stand's or lamp's 3 cm base disc) are floor again, so ``w``
     #: alone nearly silenced it: probed on train-split worlds, the network marked a coat stand's base

@@ -57,7 +57,9 @@ class CostmapPlannerConfig:
         goal_snap_m: a goal inside the lethal zone moves to the nearest free cell within this (m).
         route_margin_cells: the search first asks every cell of the route for this many cells of
             clearance beyond the lethal radius, and only when no such route exists takes one that
-            merely keeps the lethal radius (module docstring, "two tiers"). 0: one tier.
+            merely keeps the lethal radius (module docstring, "two tiers"). 0: one tier. The
+            episode runner takes each sensor's value (``Perception.route_margin_cells``: one tier
+            for the camera segmenters, chosen on train-split worlds in round 16).
     """
 
     cost_weight: float = 3.0
