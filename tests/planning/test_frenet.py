@@ -129,7 +129,7 @@ def test_a_repeated_single_point_projection_is_served_from_the_memo_unchanged():
         other = frenet.project(ref, np.array([[3.0, 0.2]]))
         assert len(calls) == 1
         np.testing.assert_array_equal(other, real(ref, np.array([[3.0, 0.2]]), 40))
-        frenet.project(ref, np.array([[3.0, 0.2]]), iterations=5)
+        frenet.project(ref, np.array([[3.0, 0.2]]), iterations=np.int64(5))  # a numpy budget too
         assert len(calls) == 2
     finally:
         frenet._project = real

@@ -44,7 +44,7 @@ class FrenetState:
 def project(ref: ReferenceLine, xy: np.ndarray, iterations: int = 40) -> np.ndarray:
     """Spline parameter ``t`` of the nearest point on ``ref`` for each row of ``xy`` (N, 2)."""
     pts = np.atleast_2d(np.asarray(xy, dtype=float))
-    key = pts.tobytes() + iterations.to_bytes(4, "little") if len(pts) == 1 else None
+    key = pts.tobytes() + int(iterations).to_bytes(4, "little") if len(pts) == 1 else None
     if key is not None and key in ref.projection_memo:
         return np.array([ref.projection_memo[key]])
     t = _project(ref, pts, iterations)
