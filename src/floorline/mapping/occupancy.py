@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from floorline.compiled import lazy_kernel
 from floorline.mapping import cells
 from floorline.mapping.errors import MappingInputError
 
@@ -367,18 +368,8 @@ def _apply_rays_numpy(
     observed[win] |= touched.reshape(wh, ww)
 
 
-_NUMBA_KERNEL: list = []
-
-
-def _numba_kernel():  # type: ignore[no-untyped-def]
-    """The compiled kernel (built on first use), or None without numba."""
-    if _NUMBA_KERNEL:
-        return _NUMBA_KERNEL[0]
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a dependency; the numpy path stays exact
-        _NUMBA_KERNEL.append(None)
-        return None
+def _build_apply(numba):  # type: ignore[no-untyped-def]
+    """The compiled ray update (``_apply_rays_numpy``'s cells and values, tested)."""
 
     @numba.njit(cache=True, nogil=True)
     def apply(
@@ -463,5 +454,8 @@ def _numba_kernel():  # type: ignore[no-untyped-def]
                     logodds[rmin + a, cmin + b] = min(max(v, l_min), l_max)
                     observed[rmin + a, cmin + b] = True
 
-    _NUMBA_KERNEL.append(apply)
     return apply
+
+
+#: the compiled kernel, or None without numba (``floorline.compiled``)
+_numba_kernel = lazy_kernel(_build_apply)
