@@ -51,7 +51,8 @@ class ReferenceLine:
     coef: np.ndarray  # (2, 4, m) piecewise cubic coefficients of x and y, highest power first
     #: ``frenet.project``'s last single-point result (the point's bytes → t): a navigation cycle
     #: projects the robot's position on its reference up to three times (the local plan, the
-    #: heading check, the blocked check), 0.4 ms each on a 2-core AMD EPYC.
+    #: heading check, the blocked check): 0.06 ms each with the compiled projection, most of it the
+    #: KD-tree lookup (0.65 ms in numpy), on a 2-core AMD EPYC under load.
     projection_memo: dict[bytes, float] = field(default_factory=dict, repr=False)
 
     @classmethod
