@@ -425,6 +425,39 @@ def test_capped_distance_is_bit_reproducible_and_equals_scipy(ny, nx, seed) -> N
     np.testing.assert_array_equal(_capped_edt(src, 0.05, 60.0), far)
 
 
+@settings(max_examples=30, deadline=None)
+@given(
+    st.integers(1, 120),
+    st.integers(1, 120),
+    st.sampled_from([0.03, 0.05, 0.1]),
+    st.floats(0.3, 1.5),
+    st.floats(0.0, 0.3),
+    st.integers(0, 2**31 - 1),
+)
+def test_compiled_thin_padding_equals_the_distance_transform_bit_for_bit(ny, nx, res, cap, pad, seed) -> None:
+    """Stamping each thin cell's disc gives the bits of the second distance transform it replaces
+    (which reads the same float32 field), at the block's rim too, and a disc of ``pad`` around each
+    thin cell measured against brute force."""
+    from floorline.mapping.costmap import _capped_edt, _pad_thin, _pad_thin_numpy
+
+    rng = np.random.default_rng(seed)
+    cred = rng.random((ny, nx)) < 0.05
+    thin = cred & (rng.random((ny, nx)) < 0.3)
+    thin[rng.integers(ny), rng.integers(nx)] = True
+    thin[0, nx - 1] = True  # a corner: discs clipped by the block's edge
+    base = _capped_edt(cred | thin, res, cap)
+    ref, got = base.copy(), base.copy()
+    _pad_thin_numpy(ref, thin, res, cap, pad)
+    _pad_thin(got, thin, res, cap, pad)
+    np.testing.assert_array_equal(got, ref)
+    # independent truth: the distance to the nearest thin cell centre less pad, floored at 0
+    r, c = np.nonzero(thin)
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    brute = np.sqrt(np.min((yy[..., None] - r) ** 2 + (xx[..., None] - c) ** 2, axis=-1)) * res
+    want = np.minimum(base, np.clip(np.minimum(brute, cap + pad) - pad, 0.0, None))
+    np.testing.assert_allclose(got, want, atol=1e-5)
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 40), st.integers(1, 40), st.floats(0.01, 0.2), st.integers(0, 2**31 - 1))
 def test_compiled_bilinear_equals_numpy_bit_for_bit_and_is_exact_on_a_plane(ny, nx, res, seed) -> None:

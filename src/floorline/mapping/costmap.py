@@ -254,6 +254,68 @@ def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[n
     return np.minimum(d, np.float32(cap), out=d)
 
 
+def _pad_thin(d: NDArray[np.float32], thin: NDArray[np.bool_], res: float, cap: float, pad: float) -> None:
+    """In place: ``d = min(d, max(d_thin − pad, 0))``, ``d_thin`` the distance (m) to the nearest
+    ``thin`` cell centre capped at ``cap + pad``, so that each thin cell acts as a disc of ``pad``.
+
+    A frame holds some ten thin cells in a 200² block, so the compiled kernel stamps each one's disc
+    (radius ``cap + pad``) instead of a second distance transform over the block: 0.03 ms against
+    about 1 ms. Both give ``min(sqrt(k)·res, cap + pad)`` in float32 for a squared distance of ``k``
+    cells² (what :func:`_capped_edt` recovers exactly), so they agree bit for bit (tested).
+    """
+    kernel = _thin_kernel()
+    if kernel is None:  # pragma: no cover - numba is a dependency
+        _pad_thin_numpy(d, thin, res, cap, pad)
+        return
+    rows, cols = np.nonzero(thin)
+    kernel(d, rows.astype(np.int64), cols.astype(np.int64), np.float32(res), np.float32(cap + pad),
+           np.float32(pad), math.ceil((cap + pad) / res) + 1)  # fmt: skip
+
+
+def _pad_thin_numpy(
+    d: NDArray[np.float32], thin: NDArray[np.bool_], res: float, cap: float, pad: float
+) -> None:
+    """:func:`_pad_thin` through a second distance transform (the reference the kernel is tested
+    against). Distances to thin cells are taken up to cap + pad, so that after padding they still
+    reach the cap."""
+    d_thin = _capped_edt(thin, res, cap + pad)
+    np.minimum(d, np.maximum(d_thin - np.float32(pad), np.float32(0.0)), out=d)
+
+
+def _build_thin(numba):  # type: ignore[no-untyped-def]
+    @numba.njit(cache=True, nogil=True)
+    def pad_thin(d, rows, cols, res32, capp32, pad32, radius):  # type: ignore[no-untyped-def]
+        ny, nx = d.shape
+        zero = np.float32(0.0)
+        # Beyond every disc the reference's d_thin is cap + pad: d meets at most cap + pad − pad.
+        far = max(capp32 - pad32, zero)
+        for r in range(ny):
+            for c in range(nx):
+                if far < d[r, c]:
+                    d[r, c] = far
+        for k in range(rows.shape[0]):
+            r0, c0 = rows[k], cols[k]
+            for r in range(max(r0 - radius, 0), min(r0 + radius, ny - 1) + 1):
+                dr = r - r0
+                for c in range(max(c0 - radius, 0), min(c0 + radius, nx - 1) + 1):
+                    dc = c - c0
+                    # float32 throughout, each operation rounded once, as numpy's on the reference
+                    v = np.float32(np.sqrt(np.float32(dr * dr + dc * dc))) * res32
+                    if capp32 < v:
+                        v = capp32
+                    v = v - pad32
+                    if v < zero:
+                        v = zero
+                    if v < d[r, c]:
+                        d[r, c] = v
+
+    return pad_thin
+
+
+#: the compiled :func:`_pad_thin` (``floorline.compiled``)
+_thin_kernel = lazy_kernel(_build_thin)
+
+
 def _box_count(mask: NDArray[np.bool_], side: int) -> NDArray[np.float32]:
     """Number of ``True`` cells in the ``side`` × ``side`` square centred on each cell (cells beyond the
     edge count as False): OpenCV's unnormalised box filter, exact integers in float32 and about 3×
@@ -494,10 +556,7 @@ class LayeredCostmap:
         if cfg.thin_wall_m > 0:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
-            # Distances to thin cells are taken up to cap + pad, so that after padding they still
-            # reach the cap; then each thin cell acts as a disc of ``thin_pad_m``.
-            d_thin = _capped_edt(thin, self.resolution, cap + cfg.thin_pad_m)
-            np.minimum(d, np.maximum(d_thin - np.float32(cfg.thin_pad_m), np.float32(0.0)), out=d)
+            _pad_thin(d, thin, self.resolution, cap, cfg.thin_pad_m)
         return d
 
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
