@@ -114,25 +114,27 @@ def _build_newton(numba):  # type: ignore[no-untyped-def]
     the robot's one point a cycle, the projection with it takes 0.06 ms (0.05 ms of it the KD-tree
     lookup) where numpy's small-array overhead took 0.65 ms (2-core AMD EPYC, under load)."""
 
-    @numba.njit(cache=True, nogil=True)
-    def grad(knots, coef, t, qx, qy):  # type: ignore[no-untyped-def]
-        # ReferenceLine.derivatives_t, then (P − q)·P′ and its derivative
-        tc = min(max(t, knots[0]), knots[-1])
-        i = min(max(np.searchsorted(knots, tc, side="right") - 1, 0), len(knots) - 2)
-        h = tc - knots[i]
-        ax, bx, cx, dx0 = coef[0, 0, i], coef[0, 1, i], coef[0, 2, i], coef[0, 3, i]
-        ay, by, cy, dy0 = coef[1, 0, i], coef[1, 1, i], coef[1, 2, i], coef[1, 3, i]
-        x = ((ax * h + bx) * h + cx) * h + dx0
-        y = ((ay * h + by) * h + cy) * h + dy0
-        dx = (3.0 * ax * h + 2.0 * bx) * h + cx
-        dy = (3.0 * ay * h + 2.0 * by) * h + cy
-        ddx = 6.0 * ax * h + 2.0 * bx
-        ddy = 6.0 * ay * h + 2.0 * by
-        ex, ey = x - qx, y - qy
-        return ex * dx + ey * dy, dx * dx + dy * dy + ex * ddx + ey * ddy
-
     @numba.njit(cache=True, nogil=True, error_model="numpy")
     def newton(knots, coef, tt, k, px, py, iterations, tol):  # type: ignore[no-untyped-def]
+        # An inner function, which numba inlines: a separate jitted ``grad`` is a free variable of
+        # ``newton``, and numba's cache misses on it in every new process (it compiled again, ~2 s,
+        # and wrote one more cache file each time).
+        def grad(knots, coef, t, qx, qy):  # type: ignore[no-untyped-def]
+            # ReferenceLine.derivatives_t, then (P − q)·P′ and its derivative
+            tc = min(max(t, knots[0]), knots[-1])
+            i = min(max(np.searchsorted(knots, tc, side="right") - 1, 0), len(knots) - 2)
+            h = tc - knots[i]
+            ax, bx, cx, dx0 = coef[0, 0, i], coef[0, 1, i], coef[0, 2, i], coef[0, 3, i]
+            ay, by, cy, dy0 = coef[1, 0, i], coef[1, 1, i], coef[1, 2, i], coef[1, 3, i]
+            x = ((ax * h + bx) * h + cx) * h + dx0
+            y = ((ay * h + by) * h + cy) * h + dy0
+            dx = (3.0 * ax * h + 2.0 * bx) * h + cx
+            dy = (3.0 * ay * h + 2.0 * by) * h + cy
+            ddx = 6.0 * ax * h + 2.0 * bx
+            ddy = 6.0 * ay * h + 2.0 * by
+            ex, ey = x - qx, y - qy
+            return ex * dx + ey * dy, dx * dx + dy * dy + ex * ddx + ey * ddy
+
         n, m = len(k), len(tt)
         t = np.empty(n)
         a = np.empty(n)
