@@ -331,6 +331,26 @@ def test_a_robot_facing_away_turns_on_the_spot_before_it_sets_off() -> None:
     assert not any(c.behavior == "rotate_to_path" for c in off.cycles)
 
 
+@pytest.mark.parametrize("yaw_deg", [150.0, -150.0, 135.0, -135.0])
+def test_a_robot_facing_backwards_turns_the_short_way_without_chattering(yaw_deg: float) -> None:
+    """Facing more than 90° from the reference, the robot's heading has no Frenet l′ (tan aliases it
+    onto a forward one, and the plan started straight behind the robot, where the controller's turn
+    direction was left to rounding: from 150° and -135° it turned back and forth). The plan starts
+    turned towards the robot's side instead, so the robot turns the short way, one way only, and
+    sets off (default stack, no shim). The reference leaves the start some 13° off +x, so nearer
+    ±180° the short way is the reference's to choose, and those angles are not asked about."""
+    res = _facing(yaw_deg)
+    assert res.success and not res.collision, res.summary()
+    yaw = np.unwrap([c.pose[2] for c in res.cycles])
+    err = np.abs(yaw)  # the reference runs along +x (yaw 0)
+    n = int(np.argmax(err < math.pi / 2))  # the first cycle within 90° of it
+    assert 0 < n
+    turn = np.diff(yaw[: n + 1])
+    # the short way (towards yaw 0 through the smaller angle) and never back
+    assert np.all(np.sign(turn[np.abs(turn) > 1e-9]) == -np.sign(yaw_deg)), turn
+    assert res.time_s < 25.0  # 7 m at 0.5 m/s and one turn; the chattering robot never left
+
+
 def test_a_robot_roughly_facing_the_path_sets_off_at_once() -> None:
     res = _facing(30.0, **SHIM)
     assert res.success

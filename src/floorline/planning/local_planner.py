@@ -27,11 +27,13 @@ goal does not block the approach.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from floorline.geometry.transforms import wrap_angle
 from floorline.planning.bounds import lateral_bounds
 from floorline.planning.frenet import frenet_to_cartesian, frenet_to_states, states_to_frenet
 from floorline.planning.piecewise_jerk import (
@@ -329,6 +331,14 @@ class LocalPlanner:
         if not np.isfinite(dl_r):
             dl_r = np.sign(dl_r) * c.limits.dl if np.isfinite(np.sign(dl_r)) else 0.0
         dl_r = float(np.clip(dl_r, -c.limits.dl, c.limits.dl))
+        dth_r = float(wrap_angle(pose[2] - float(self.ref.evaluate(s_r)[2])))
+        if abs(dth_r) > 0.5 * math.pi:
+            # Facing away from the line, the robot's heading has no l′: tan(Δθ) folds a heading
+            # behind onto one ahead (at Δθ ≈ ±π, l′ ≈ 0, and the plan starts straight behind the
+            # robot, where the controller's turn direction is left to rounding: a robot turned
+            # ±13° back and forth for 115 s). The plan starts as far towards the robot's side as
+            # the limits allow instead, so the controller turns the short way, and one way.
+            dl_r = math.copysign(c.limits.dl, dth_r)
         ddl_r = float(np.clip(ddl_r, -c.limits.ddl, c.limits.ddl)) if np.isfinite(ddl_r) else 0.0
         s0 = s_r + max(float(v), 0.0) * c.latency_s if np.isfinite(v) else s_r
 
