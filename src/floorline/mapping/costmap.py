@@ -259,8 +259,8 @@ def _pad_thin(d: NDArray[np.float32], thin: NDArray[np.bool_], res: float, cap: 
     ``thin`` cell centre capped at ``cap + pad``, so that each thin cell acts as a disc of ``pad``.
 
     A frame holds some ten thin cells in a 200² block, so the compiled kernel stamps each one's disc
-    (radius ``cap + pad``) instead of a second distance transform over the block: 0.03 ms against
-    about 1 ms. Both give ``min(sqrt(k)·res, cap + pad)`` in float32 for a squared distance of ``k``
+    (radius ``cap + pad``) instead of a second distance transform over the block: 0.14 ms a call
+    against 0.99 ms (a lidar field episode under load, cProfile). Both give ``min(sqrt(k)·res, cap + pad)`` in float32 for a squared distance of ``k``
     cells² (what :func:`_capped_edt` recovers exactly), so they agree bit for bit (tested).
     """
     kernel = _thin_kernel()
