@@ -1,7 +1,7 @@
 """Choose navigation-stack settings on TRAIN-split worlds, for every mode at once (no test-split world).
 
 Each variant sets fields of ``StackConfig`` (``stack``), the costmap's lethal margin and the
-controller's stop clearance (``geometry``) and, for the camera, attributes of the ``model`` mode's
+controller's stop clearance (``geometry``), attributes of every mode's perception (``perception``) and, for the camera, attributes of the ``model`` mode's
 perception (``camera``, as ``choose_camera_costmap.py`` does); every variant runs
 in every mode of ``--modes`` on the same worlds, so a stack change is seen with each sensor.
 
@@ -65,6 +65,14 @@ SWEEPS = {
     # their margin, as the sensor's default now differs)
     "r16": (("one tier", {"replanner": {"route_margin_cells": 0.0}}),
             ("two tiers (round 15)", {"replanner": {"route_margin_cells": 0.5}})),
+    # round 18: lidar's one test-split failure of round 17 (corridor-test-31442, diagnosed, not chosen
+    # on) hit a lamp's base whose pole was unpadded: a capsule's outline lay within the pole's 0.65 m
+    # window and its cells counted as neighbours. Counting isolated cells only (at most
+    # thin_max_cells credible cells within 0.10 m, the wall test's distance) keeps a big object's
+    # outline from hiding a pole, while a chair's legs still count against each other
+    # (``perception``: attributes of every mode's perception)
+    "r18": (("window test alone (round 17)", {}),
+            ("isolated cells only (0.10 m)", {"perception": {"thin_isolation_m": 0.10}})),
 }  # fmt: skip
 
 
@@ -94,6 +102,8 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
     world = generate_world(style, seed, "train")
     rig = RigConfig()
     perception = make_perception(mode, rig, model="default", threads=1)
+    for name, value in spec.get("perception", {}).items():
+        setattr(perception, name, value)
     for name, value in spec.get("camera", {}).items():
         setattr(perception, name, value)
     if perception.uses_camera:

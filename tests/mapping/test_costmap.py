@@ -91,16 +91,27 @@ def _brute_padded(
 ) -> np.ndarray:
     """Independent truth for the padded field: every credible cell's distance, thin ones (counted by
     brute force over the square neighbourhood, and ``static[r, c] >= thin_wall_m`` where given) less
-    the pad, floored at 0, capped."""
+    the pad, floored at 0, capped. With ``thin_isolation_m`` only isolated cells (few credible cells
+    in their own small square, counted by brute force too) are candidates and count."""
     k = max(1, round(0.5 * cfg.thin_window_m / res))
     rows, cols = np.nonzero(cred)
     ny, nx = cred.shape
     rr, cc = np.mgrid[0:ny, 0:nx]
+
+    def count(mask: np.ndarray, r: int, c: int, h: int) -> int:
+        return int(mask[max(r - h, 0) : r + h + 1, max(c - h, 0) : c + h + 1].sum())
+
+    counted = cred.copy()
+    if cfg.thin_isolation_m > 0:
+        h = max(1, round(cfg.thin_isolation_m / res))
+        for r, c in zip(rows, cols, strict=True):
+            counted[r, c] = count(cred, r, c, h) <= cfg.thin_max_cells
     out = np.full(cred.shape, cfg.max_distance_m)
     for r, c in zip(rows, cols, strict=True):
-        n = int(cred[max(r - k, 0) : r + k + 1, max(c - k, 0) : c + k + 1].sum())
+        n = count(counted, r, c, k)
         d = np.hypot(rr - r, cc - c) * res
-        if n <= cfg.thin_max_cells and (static is None or static[r, c] >= cfg.thin_wall_m):
+        thin = counted[r, c] and n <= cfg.thin_max_cells
+        if thin and (static is None or static[r, c] >= cfg.thin_wall_m):
             d = np.maximum(d - cfg.thin_pad_m, 0.0)
         out = np.minimum(out, d)
     return out
@@ -158,9 +169,45 @@ def test_sparse_hits_on_a_known_wall_are_not_padded_but_a_pole_beside_it_is() ->
         assert cm.obstacle_clearance(below)[0] == pytest.approx(0.5 - 0.2, abs=1e-4), w
 
 
-@pytest.mark.parametrize("thin_wall_m", [0.0, 0.4])
-def test_incremental_padded_field_equals_a_brute_force_recompute(thin_wall_m: float) -> None:
-    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6, thin_wall_m=thin_wall_m)
+def test_isolation_lets_a_pole_beside_a_larger_object_be_padded_and_keeps_chair_legs_unpadded() -> None:
+    # A lamp's pole 0.3 m from a capsule's outline: in the window test alone the outline's cells
+    # count, and the pole's base goes unpadded; counting isolated cells only, the pole is padded.
+    # A chair's four legs are isolated cells too, and count against each other in both.
+    cam = np.array([2.0, 3.0])
+    pole = np.array([[4.02, 3.02]])  # inside one cell, not on a corner
+    t = np.linspace(-0.9, 0.9, 15)
+    arc = np.array([4.30, 3.46]) + 0.16 * np.column_stack([-np.sin(t), -np.cos(t)])  # its lower side
+    legs = np.array([[4.02, 1.52], [4.27, 1.52], [4.02, 1.77], [4.27, 1.77]])  # 0.25 m apart
+    kw = dict(denoise_min_group=1, thin_pad_m=0.22, thin_window_m=0.65, thin_max_cells=2)
+    plain, iso = room_costmap(**kw), room_costmap(**kw, thin_isolation_m=0.10)
+    for cm in (plain, iso):
+        for _ in range(6):
+            cm.update(hits(cam, np.vstack([pole, arc, legs])), cam)
+    pts = iso.credible_points()
+    near = pts[np.hypot(*(pts - pole[0]).T) < 0.45]
+    assert len(near) >= 4  # the outline lies within the pole's window
+    below = iso.cell_centers(*iso.cell_of(pole)) + np.array([[0.0, -0.4]])  # away from the arc
+    assert plain.obstacle_clearance(below)[0] == pytest.approx(0.4, abs=1e-4)
+    assert iso.obstacle_clearance(below)[0] == pytest.approx(0.4 - 0.22, abs=1e-4)
+    # the chair's legs: plain distance in both (half-way between two legs, 0.2 m outside the chair)
+    q = np.array([[4.125, 1.325]])  # a cell centre: no interpolation between centres
+    leg_cells = pts[pts[:, 1] < 2.2]
+    truth = float(np.min(np.hypot(*(leg_cells - q[0]).T)))
+    for cm in (plain, iso):
+        assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
+    # the outline itself is never padded: beside its far side, the plain distance
+    q = np.array([[4.325, 3.925]])  # a cell centre 0.3 m beyond the outline's top
+    arc_cells = pts[pts[:, 1] > 3.2]
+    truth = float(np.min(np.hypot(*(arc_cells - q[0]).T)))
+    assert iso.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
+
+
+@pytest.mark.parametrize(("thin_wall_m", "thin_isolation_m"), [(0.0, 0.0), (0.4, 0.0), (0.0, 0.1)])
+def test_incremental_padded_field_equals_a_brute_force_recompute(
+    thin_wall_m: float, thin_isolation_m: float
+) -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6, thin_wall_m=thin_wall_m,
+                      thin_isolation_m=thin_isolation_m)  # fmt: skip
     rng = np.random.default_rng(5)
     cam = np.array([4.0, 3.0])
     # with the wall test on, points come near the room's walls too (within 0.4 m of them: never thin)
@@ -198,7 +245,8 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     base = CostmapConfig()
     lidar = LidarPerception(RigConfig())
     # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 1.5, and
-    # thin cells (alone in a 0.65 m square, not by a wall) padded to 0.22 m discs for a pole's base
+    # thin cells (alone in a 0.65 m square among isolated cells, not by a wall) padded to 0.22 m
+    # discs for a pole's base (round 18: isolation within 0.10 m)
     assert lidar.costmap_config(base) == replace(
         base,
         denoise_min_group=2,
@@ -206,6 +254,7 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
         denoise_keep_logodds=1.5,
         thin_wall_m=0.10,
         thin_window_m=0.65,
+        thin_isolation_m=0.10,
     )
     lidar.denoise_min_group, lidar.thin_pad_m = 1, 0.12
     cfg = lidar.costmap_config(base)

@@ -97,6 +97,11 @@ class CostmapConfig:
         thin_window_m: side of that square (m).
         thin_wall_m: a credible cell whose centre is nearer than this (m) to a static wall cell
             centre is never thin (0: no such test).
+        thin_isolation_m: > 0: only *isolated* credible cells count towards ``thin_max_cells`` in
+            the window, those with at most ``thin_max_cells`` credible cells in the square of
+            half side ``thin_isolation_m`` (m) around them. A larger object's outline near a pole
+            (a capsule 0.3 m from a lamp) then no longer hides the pole, while a chair's other legs
+            still count. 0: every credible cell counts (the window test alone).
         occupancy: the obstacle layer's log-odds parameters (its resolution is ``resolution``).
     """
 
@@ -114,6 +119,7 @@ class CostmapConfig:
     thin_max_cells: int = 2
     thin_window_m: float = 0.35
     thin_wall_m: float = 0.0
+    thin_isolation_m: float = 0.0
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
 
     def __post_init__(self) -> None:
@@ -135,6 +141,11 @@ class CostmapConfig:
                 "must be positive",
             ),
             (0 <= self.thin_wall_m < self.max_distance_m, "thin_wall_m", "must be in [0, max_distance_m)"),
+            (
+                0 <= self.thin_isolation_m < 0.5 * self.thin_window_m,
+                "thin_isolation_m",
+                "must be in [0, thin_window_m / 2)",
+            ),
         )
         for ok, name, why in checks:
             if not ok:
@@ -551,8 +562,16 @@ class LayeredCostmap:
         if k == 0 or not cred.any():
             return d
         side = 2 * k + 1
-        count = _box_count(cred, side)
-        thin = cred & (count < cfg.thin_max_cells + 0.5)
+        few = np.float32(cfg.thin_max_cells + 0.5)
+        counted = cred
+        if cfg.thin_isolation_m > 0:
+            # Only isolated cells speak for or against a pole: a big object's outline beside it is
+            # not another leg of the same piece of furniture. An isolated cell is itself a candidate,
+            # so that every old thin cell (no more than thin_max_cells in the window) stays thin.
+            k_iso = max(1, round(cfg.thin_isolation_m / self.resolution))
+            counted = cred & (_box_count(cred, 2 * k_iso + 1) < few)
+        count = _box_count(counted, side)
+        thin = counted & (count < few)
         if cfg.thin_wall_m > 0:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
@@ -567,9 +586,12 @@ class LayeredCostmap:
         if box is None:
             self._dyn_dist = self._distance(self._credible, self._static_win)
             return n * n
-        # A changed cell can change the thin state of cells within k, and a source's influence
-        # reaches cap + pad: cells within g of the box can change, and read sources within 2g.
+        # A changed cell can change the thin state of cells within k (plus the isolation square's
+        # half side, through its neighbours' isolation), and a source's influence reaches cap + pad:
+        # cells within g of the box can change, and read sources within 2g.
         k = self._thin_half_cells()
+        if k and cfg.thin_isolation_m > 0:
+            k += max(1, round(cfg.thin_isolation_m / self.resolution))
         g = math.ceil((cfg.max_distance_m + cfg.thin_pad_m) / self.resolution) + 1 + k
         r0, r1, c0, c1 = box
         inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))

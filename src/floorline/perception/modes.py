@@ -102,6 +102,7 @@ class Perception(abc.ABC):
     thin_wall_m: float | None = None
     thin_window_m: float | None = None
     thin_max_cells: int | None = None
+    thin_isolation_m: float | None = None
     #: This sensor's lethal margin (m, ``CostmapConfig.lethal_margin_m``) and the controller's stop
     #: clearance (m, robot centre to the nearest obstacle cell's centre, ``SpeedLimits``); None keeps
     #: the base value. The costmap measures clearance to cell centres, and a surface inside a 5 cm
@@ -134,6 +135,7 @@ class Perception(abc.ABC):
             "thin_wall_m",
             "thin_window_m",
             "thin_max_cells",
+            "thin_isolation_m",
             "lethal_margin_m",
         )
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
@@ -351,6 +353,13 @@ class LidarPerception(Perception):
     denoise_keep_logodds = 1.5
     thin_wall_m = 0.10
     thin_window_m = 0.65
+    #: Only isolated cells (at most 2 credible cells within 0.10 m, the wall test's distance) count
+    #: in a pole's window, so that a big object's outline beside a pole no longer hides it (round
+    #: 17's one test-split failure, diagnosed there and not chosen on: a lamp 0.3 m from a capsule).
+    #: benchmarks/choose_stack.py ``--sweep r18`` on 144 train-split worlds (seeds 11400–11543):
+    #: 133/144 with 9 collisions against 132/144 with 10 for the window test alone (won 4, lost 3),
+    #: within the noise; kept as the sweep's best, and as a padding that contains the old one.
+    thin_isolation_m = 0.10
     #: Chosen on 80 train-split worlds (benchmarks/choose_regulated_speed.py, seeds 9300–9379): no
     #: floor reached 71/80 (6 stalls out of time), 0.1 m/s 75/80 (2), Nav2's 0.25 m/s 73/80 with 6
     #: collisions against 3. (Round 5's sweep of keeping a lone cell, choose_lidar_costmap.py ``r5``,
