@@ -26,7 +26,11 @@ extent of the prior map):
    ``thin_wall_m`` of the static layer's walls is a wall the scan sees, not a pole: a wall met at a
    grazing angle returns sparse, lone hits, and padding them would narrow every corridor. The
    camera modes pad as well since round 9: a lone cell there is most often a pole the network saw,
-   while the base beside it is missed in some columns.
+   while the base beside it is missed in some columns. With ``thin_isolation_m`` (the lidar's
+   profile, round 18) only *isolated* cells count in the window, those with few credible cells
+   within that distance: a big object's outline beside a pole (a capsule 0.3 m from a lamp) is not
+   another leg of the same furniture, and no longer hides the pole, while a chair's legs, each
+   isolated, still count against each other.
    The padding is a guess, and four table legs are lone cells too: when it alone leaves no route, the
    navigator's recovery suspends it (:meth:`LayeredCostmap.suspend_padding`) for a stretch.
 5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
