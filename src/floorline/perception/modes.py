@@ -210,6 +210,9 @@ class SegmenterPerception(Perception):
     #: 7/15 against 5/14 for 2 cells (3 worlds won, 1 lost), and 9/15 against 3/15 with the rotation
     #: shim on.
     thin_max_cells = 4
+    #: The lidar's isolation test (``thin_isolation_m``) stays off here: on 16 train-split worlds
+    #: (benchmarks/choose_stack.py ``--sweep r18``, seeds 11604–11619) ``model`` reached 8/16 with 7
+    #: collisions with it and 9/16 with 5 without (won 2, lost 3, all three to coat stands).
     #: One tier for the camera segmenters: the replanner takes a gap at the lethal radius when it is
     #: the shorter way, instead of first asking for half a cell more. The second tier was chosen with
     #: ``oracle`` (round 15); for ``model`` on 30 train-split worlds (benchmarks/choose_stack.py
