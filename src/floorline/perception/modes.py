@@ -213,6 +213,7 @@ class SegmenterPerception(Perception):
     #: The lidar's isolation test (``thin_isolation_m``) stays off here: on 16 train-split worlds
     #: (benchmarks/choose_stack.py ``--sweep r18``, seeds 11604–11619) ``model`` reached 8/16 with 7
     #: collisions with it and 9/16 with 5 without (won 2, lost 3, all three to coat stands).
+    thin_isolation_m = None
     #: One tier for the camera segmenters: the replanner takes a gap at the lethal radius when it is
     #: the shorter way, instead of first asking for half a cell more. The second tier was chosen with
     #: ``oracle`` (round 15); for ``model`` on 30 train-split worlds (benchmarks/choose_stack.py
