@@ -195,8 +195,9 @@ def test_isolation_lets_a_pole_beside_a_larger_object_be_padded_and_keeps_chair_
     truth = float(np.min(np.hypot(*(leg_cells - q[0]).T)))
     for cm in (plain, iso):
         assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
-    # the outline itself is never padded: beside its far side, the plain distance
-    q = np.array([[4.325, 3.925]])  # a cell centre 0.3 m beyond the outline's top
+    # the outline itself is never padded: above it, the plain distance (a padded outline would
+    # read 0.22 m less; the pole is farther than the outline from here, even padded)
+    q = np.array([[4.325, 3.925]])  # a cell centre about 0.55 m above the outline's highest cell
     arc_cells = pts[pts[:, 1] > 3.2]
     truth = float(np.min(np.hypot(*(arc_cells - q[0]).T)))
     assert iso.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
