@@ -27,7 +27,7 @@ def solve(self, l_bounds, init_state, *, l_end=0.0, w_l=None, warm_x=None):
     res = orig(self, l_bounds, init_state, l_end=l_end, w_l=w_l, warm_x=warm_x)
     if getattr(self, "_probe_big", False):
         return res
-    if res.status_val not in (pj.SOLVED, pj.SOLVED_INACCURATE) and res.status_val == pj.MAX_ITER_REACHED:
+    if res.status_val == pj.MAX_ITER_REACHED:  # at the budget and not accepted as feasible
         key = id(self)
         if key not in big:
             b = pj.PiecewiseJerkPathQP(self.n, self.ds, self.weights, self.limits, max_iter=4000)
@@ -35,7 +35,7 @@ def solve(self, l_bounds, init_state, *, l_end=0.0, w_l=None, warm_x=None):
             big[key] = b
         b = big[key]
         r2 = orig(b, l_bounds, init_state, l_end=l_end, w_l=self._w_l, warm_x=warm_x)
-        log.append((r2.status, r2.iterations, r2.solve_ms, res.solve_ms))
+        log.append((r2.status, r2.iterations, r2.solve_ms))
     return res
 
 
@@ -47,8 +47,8 @@ for spec in sys.argv[1:]:
     w = generate_world(style, int(seed), "train")
     r = run_world(w, rig, mode, max_time_s=120, seed=int(seed), perception=make_perception(mode, rig))
     st = collections.Counter(s for s, *_ in log)
-    its = np.array([i for s, i, *_ in log if s in ("solved", "solved inaccurate")])
-    ms = np.array([m for s, i, m, _ in log if s in ("solved", "solved inaccurate")])
+    its = np.array([i for s, i, _ in log if s in ("solved", "solved inaccurate")])
+    ms = np.array([m for s, _, m in log if s in ("solved", "solved inaccurate")])
     print(spec, r.success, len(r.cycles), "max-iter solves", len(log), dict(st))
     if len(its):
         print(

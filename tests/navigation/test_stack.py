@@ -348,9 +348,8 @@ def test_a_robot_facing_backwards_turns_the_short_way_without_chattering(yaw_deg
     turn = np.diff(yaw[: n + 1])
     # the short way (towards yaw 0 through the smaller angle) and never back
     assert np.all(np.sign(turn[np.abs(turn) > 1e-9]) == -np.sign(yaw_deg)), turn
-    assert (
-        res.time_s < 25.0
-    )  # 7 m at 0.5 m/s and one turn (a bound, not the discriminator: the reversals above are)
+    # 7 m at 0.5 m/s and one turn (a bound, not the discriminator: the reversals above are)
+    assert res.time_s < 25.0
 
 
 def test_a_robot_roughly_facing_the_path_sets_off_at_once() -> None:

@@ -556,6 +556,11 @@ class LayeredCostmap:
             return 0
         return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
 
+    def _isolation_half_cells(self) -> int:
+        """Half side (cells) of the isolation square (``thin_isolation_m``); 0 when that test is off."""
+        iso = self.config.thin_isolation_m
+        return max(1, round(iso / self.resolution)) if iso > 0 else 0
+
     def _distance(self, cred: NDArray[np.bool_], static: NDArray[np.float32]) -> NDArray[np.float32]:
         """Capped distance field of a block of credible cells, thin cells padded (module docstring);
         ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
@@ -568,11 +573,11 @@ class LayeredCostmap:
         side = 2 * k + 1
         few = np.float32(cfg.thin_max_cells + 0.5)
         counted = cred
-        if cfg.thin_isolation_m > 0:
+        k_iso = self._isolation_half_cells()
+        if k_iso:
             # Only isolated cells speak for or against a pole: a big object's outline beside it is
             # not another leg of the same piece of furniture. An isolated cell is itself a candidate,
             # so that every old thin cell (no more than thin_max_cells in the window) stays thin.
-            k_iso = max(1, round(cfg.thin_isolation_m / self.resolution))
             counted = cred & (_box_count(cred, 2 * k_iso + 1) < few)
         count = _box_count(counted, side)
         thin = counted & (count < few)
@@ -594,8 +599,8 @@ class LayeredCostmap:
         # half side, through its neighbours' isolation), and a source's influence reaches cap + pad:
         # cells within g of the box can change, and read sources within 2g.
         k = self._thin_half_cells()
-        if k and cfg.thin_isolation_m > 0:
-            k += max(1, round(cfg.thin_isolation_m / self.resolution))
+        if k:
+            k += self._isolation_half_cells()
         g = math.ceil((cfg.max_distance_m + cfg.thin_pad_m) / self.resolution) + 1 + k
         r0, r1, c0, c1 = box
         inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))
