@@ -83,6 +83,8 @@ class AdaptConfig:
             (``segmentation.finetune.FinetuneConfig``).
         squeeze_prob: probability of the horizontal-squeeze augmentation
             (``segmentation.data.AugmentConfig.squeeze_prob``); 0 is off.
+        pole_prob: probability that a training frame gets pasted thin poles
+            (``segmentation.poles``); 0 is off.
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -100,6 +102,7 @@ class AdaptConfig:
     replay_per_batch: int = 4
     thin_weight: float = 1.0
     squeeze_prob: float = 0.0
+    pole_prob: float = 0.0
     threads: int = 2
     figure_frames: int = 4
 
@@ -118,6 +121,8 @@ class AdaptConfig:
             raise InputError(f"must be a finite number ≥ 1, got {self.thin_weight}", field="--thin-weight")
         if not 0.0 <= self.squeeze_prob <= 1.0:
             raise InputError(f"must be a probability in [0, 1], got {self.squeeze_prob}", field="--squeeze")
+        if not 0.0 <= self.pole_prob <= 1.0:
+            raise InputError(f"must be a probability in [0, 1], got {self.pole_prob}", field="--poles")
 
 
 @dataclass
@@ -605,6 +610,7 @@ def _finetune_stage(
     from floorline.segmentation.export import export_onnx
     from floorline.segmentation.finetune import FinetuneConfig, finetune, load_base_model
     from floorline.segmentation.models import load_checkpoint, save_checkpoint
+    from floorline.segmentation.poles import PoleConfig
 
     torch.set_num_threads(cfg.threads)
     model_pt = out / "model.pt"
@@ -624,7 +630,9 @@ def _finetune_stage(
             seed=cfg.seed,
             threads=cfg.threads,
             thin_weight=cfg.thin_weight,
-            augment=replace(AugmentConfig(), squeeze_prob=cfg.squeeze_prob),
+            augment=replace(
+                AugmentConfig(), squeeze_prob=cfg.squeeze_prob, poles=PoleConfig(prob=cfg.pole_prob)
+            ),
         )
         size = tuple(model.config["input_size"])
         site_frames = SegmentationFrames(ds, split.train_ids, size, fcfg.augment, cfg.seed)

@@ -74,3 +74,11 @@ squeeze_option = click.option(
     show_default=True,
     help="Probability of the horizontal-squeeze augmentation (objects drawn thinner); 0: off.",
 )
+
+poles_option = click.option(
+    "--poles",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Probability that a training frame gets 1-3 pasted thin poles with exact labels; 0: off.",
+)

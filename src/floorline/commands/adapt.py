@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from floorline.commands._options import squeeze_option, thin_weight_option
+from floorline.commands._options import poles_option, squeeze_option, thin_weight_option
 
 
 @click.command()
@@ -44,6 +44,7 @@ from floorline.commands._options import squeeze_option, thin_weight_option
 @click.option("--lr", type=float, default=1e-3, show_default=True, help="Peak learning rate.")
 @thin_weight_option
 @squeeze_option
+@poles_option
 @click.option(
     "--holdout",
     type=float,
@@ -73,6 +74,7 @@ def adapt(
     lr: float,
     thin_weight: float,
     squeeze: float,
+    poles: float,
     holdout: float,
     rig_path: Path | None,
     threads: int,
@@ -97,6 +99,7 @@ def adapt(
         lr=lr,
         thin_weight=thin_weight,
         squeeze_prob=squeeze,
+        pole_prob=poles,
         holdout_fraction=holdout,
         threads=threads,
     )

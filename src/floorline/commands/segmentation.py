@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from floorline.commands._options import squeeze_option, thin_weight_option
+from floorline.commands._options import poles_option, squeeze_option, thin_weight_option
 from floorline.errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -56,6 +56,7 @@ def _echo_json(obj: dict) -> None:
 @click.option("--weight-decay", type=float, default=1e-4, show_default=True)
 @thin_weight_option
 @squeeze_option
+@poles_option
 @click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
@@ -84,6 +85,7 @@ def train(
     weight_decay: float,
     thin_weight: float,
     squeeze: float,
+    poles: float,
     val_fraction: float,
     seed: int,
     threads: int | None,
@@ -99,6 +101,7 @@ def train(
     train data-parallel (DDP: gloo on CPU, nccl with one GPU per process).
     """
     from floorline.segmentation.data import AugmentConfig
+    from floorline.segmentation.poles import PoleConfig
     from floorline.segmentation.train import TrainConfig, parse_size, resolve_device
     from floorline.segmentation.train import train as run_train
 
@@ -116,7 +119,7 @@ def train(
         val_fraction=val_fraction,
         threads=threads,
         device=device,
-        augment=None if no_augment else AugmentConfig(squeeze_prob=squeeze),
+        augment=None if no_augment else AugmentConfig(squeeze_prob=squeeze, poles=PoleConfig(prob=poles)),
     )
     config.validate()  # an unknown model, bad number or missing GPU fails before the dataset is read
     resolve_device(config.device)
@@ -138,7 +141,7 @@ def train(
             "model_name": "model", "width": "width", "input_size": "input_size", "epochs": "epochs",
             "batch_size": "batch_size", "lr": "lr", "schedule": "schedule", "weight_decay": "weight_decay",
             "val_fraction": "val_fraction", "seed": "seed", "threads": "threads", "no_augment": "augment",
-            "squeeze": "augment",
+            "squeeze": "augment", "poles": "augment",
             "device": "device",
         }  # fmt: skip
         full = config.to_dict()

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -25,6 +25,7 @@ import torch
 from torch.utils.data import Dataset as TorchDataset
 
 from floorline.errors import InputError
+from floorline.segmentation.poles import FloorGeometry, PoleConfig, paste_poles
 
 IGNORE = 255
 
@@ -55,8 +56,24 @@ class AugmentConfig:
     # Measured in round 13 (a 3-epoch refresh at 0.5): it taught no thinner poles (BENCHMARKS.md)
     squeeze_prob: float = 0.0
     squeeze_min: float = 0.6
+    # thin poles pasted on the floor with exact labels (off by default; ``segmentation.poles``): the
+    # weak labels know a pole only where the scan plane meets it, and no training pole is below 3.6 cm.
+    # Needs the camera's floor geometry (``SegmentationFrames`` takes it from the dataset's rig)
+    poles: PoleConfig = field(default_factory=PoleConfig)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> AugmentConfig:
+        """The inverse of ``dataclasses.asdict`` (a stored run's config; ranges may come back as lists)."""
+        d = dict(d)
+        poles = d.pop("poles", None)
+        if isinstance(poles, dict):
+            d["poles"] = PoleConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in poles.items()})
+        elif isinstance(poles, PoleConfig):
+            d["poles"] = poles
+        return cls(**d)
 
     def validate(self) -> None:
+        self.poles.validate()
         for name in ("brightness", "contrast", "saturation"):
             v = getattr(self, name)
             if not 0.0 <= v < 1.0:
@@ -92,7 +109,11 @@ def _hue_rotation(angle_rad: float) -> np.ndarray:
 
 
 def augment(
-    image: np.ndarray, label: np.ndarray, rng: np.random.Generator, config: AugmentConfig
+    image: np.ndarray,
+    label: np.ndarray,
+    rng: np.random.Generator,
+    config: AugmentConfig,
+    floor: FloorGeometry | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Augment one sample.
 
@@ -101,11 +122,19 @@ def augment(
         label: H×W uint8 (0/1/255).
         rng: the sample's generator; every draw comes from it.
         config: the ranges.
+        floor: the camera's floor geometry at this size; pasted poles (``config.poles``) need it and
+            are skipped without it.
 
     Returns:
         (image, label): float32 H×W×3 in [0, 1] and the label, flipped with the image if it was.
     """
     img = image.astype(np.float32, copy=True)
+    if config.poles.prob and floor is not None:
+        # a child generator: the other steps' draws stay what they were without poles. Pasted first,
+        # so that the photometric steps, the blur and the flip treat a pole like the rest of the frame
+        (pole_rng,) = rng.spawn(1)
+        if pole_rng.uniform() < config.poles.prob:
+            img, label, _ = paste_poles(img, label, pole_rng, floor, config.poles)
     # every draw happens whether or not its step is active, so changing one range keeps the others
     gain, contrast, sat, hue_u, noise_u, blur_u, sigma_u, flip_u = rng.uniform(-1.0, 1.0, size=8)
     if config.brightness:
@@ -245,6 +274,20 @@ def resize_pair(image: np.ndarray, label: np.ndarray, size: tuple[int, int]) -> 
     return image, label
 
 
+def floor_geometry(dataset: object, input_size: tuple[int, int]) -> FloorGeometry | None:
+    """The dataset's camera over the floor at the training size ``(W, H)``, or None without a rig.
+
+    Intrinsics scale with the resize (pixel-centre convention, as ``PinholeCamera.scaled``).
+    """
+    rig = getattr(dataset, "rig", None)
+    cam = getattr(rig, "camera", None)
+    if cam is None:
+        return None
+    w, h = input_size
+    scaled = cam.model().scaled(w, h)
+    return FloorGeometry(scaled.fx, scaled.fy, scaled.cx, scaled.cy, float(cam.height_m), float(cam.tilt_rad))
+
+
 class SegmentationFrames(TorchDataset):
     """Frames of a dataset as ``(image (3,H,W) float32 in [0,1], label (H,W) int64)`` at ``input_size``.
 
@@ -272,6 +315,7 @@ class SegmentationFrames(TorchDataset):
         self.epoch = 0
         self.cache = cache
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.floor = floor_geometry(dataset, self.input_size)
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -307,7 +351,7 @@ class SegmentationFrames(TorchDataset):
         image = image_u8.astype(np.float32) / 255.0
         if self.augment_config is not None:
             rng = np.random.default_rng([self.seed, self.epoch, index])
-            image, label = augment(image, label, rng, self.augment_config)
+            image, label = augment(image, label, rng, self.augment_config, self.floor)
         return (
             torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
             torch.from_numpy(label.astype(np.int64)),

@@ -117,7 +117,7 @@ class TrainConfig:
         if d.get("input_size") is not None:
             d["input_size"] = tuple(d["input_size"])
         if d.get("augment") is not None:
-            d["augment"] = AugmentConfig(**d["augment"])
+            d["augment"] = AugmentConfig.from_dict(d["augment"])
         return cls(**d)
 
 
