@@ -254,3 +254,13 @@ def test_adapt_refuses_a_squeeze_that_is_not_a_probability(bad, tmp_path: Path):
         cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), "--squeeze", str(bad)]
     )
     assert res.exit_code == 2 and "--squeeze" in res.output
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
+def test_adapt_refuses_a_pole_probability_that_is_not_one(bad, tmp_path: Path):
+    with pytest.raises(InputError, match="probability"):
+        AdaptConfig(pole_prob=bad).validate()
+    res = CliRunner().invoke(
+        cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), "--poles", str(bad)]
+    )
+    assert res.exit_code == 2 and "--poles" in res.output

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
+from dataclasses import asdict, astuple
 
 import numpy as np
 import pytest
@@ -176,3 +176,38 @@ def test_augment_config_round_trips_through_a_stored_dict():
 def test_bad_pole_settings_are_refused(field, value):
     with pytest.raises(InputError, match=field):
         AugmentConfig(poles=PoleConfig(**{field: value})).validate()
+
+
+class _RigDataset:
+    """Full-size frames of the default rig (640×480), as a collected dataset holds them."""
+
+    def __init__(self, n: int = 4):
+        from floorline.rig import RigConfig
+
+        rng = np.random.default_rng(1)
+        self.rig = RigConfig()
+        self._data = [scene(rng, 640, 480, n_blocks=1) for _ in range(n)]
+
+    def image(self, i):
+        return self._data[i][0]
+
+    def label(self, i):
+        return self._data[i][1]
+
+
+def test_training_frames_take_the_floor_geometry_from_the_datasets_rig_and_paste_poles():
+    from floorline.segmentation.data import SegmentationFrames
+
+    ds = _RigDataset()
+    cfg = AugmentConfig(poles=PoleConfig(prob=1.0, count=(3, 3)))
+    frames = SegmentationFrames(ds, range(4), (W, H), cfg, seed=0)
+    # the rig's 640×480 intrinsics halved, pixel-centre convention: the test's own 320×240 camera
+    assert astuple(frames.floor) == pytest.approx(astuple(GEOM), rel=1e-4)
+    plain = SegmentationFrames(ds, range(4), (W, H), AugmentConfig(), seed=0)
+    more = sum(int((frames[i][1] == 0).sum() - (plain[i][1] == 0).sum()) for i in range(4))
+    assert more > 0
+    # a dataset without a rig trains as before: nothing pasted
+    bare = SegmentationFrames(
+        object.__new__(type("NoRig", (), {"image": ds.image, "label": ds.label})), range(4), (W, H), cfg
+    )
+    assert bare.floor is None

@@ -105,6 +105,8 @@ def train(
     from floorline.segmentation.train import TrainConfig, parse_size, resolve_device
     from floorline.segmentation.train import train as run_train
 
+    if not 0.0 <= poles <= 1.0:  # named as the user typed it (the config would say poles.prob)
+        raise InputError(f"must be a probability in [0, 1], got {poles}", field="--poles")
     config = TrainConfig(
         model=model_name.strip().lower(),
         width=width,
