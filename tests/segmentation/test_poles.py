@@ -127,7 +127,7 @@ def test_pasting_keeps_every_column_top_down_and_never_hides_a_nearer_obstacle(s
     rng = np.random.default_rng(seed)
     img8, mask = scene(rng, width=W, height=H, n_blocks=3)
     image = img8.astype(np.float32) / 255.0
-    config = PoleConfig(prob=1.0, count=(3, 3))
+    config = PoleConfig(prob=1.0, count=(3, 3), base_prob=0.5)
     out, lab, n = paste_poles(image, mask, rng, GEOM, config)
     assert 0 <= n <= 3
     for c in range(W):

@@ -18,8 +18,11 @@ half-width ``f_x d / (2 Z)`` at each end. A base disc of radius ``R`` and thickn
 its silhouette: per column, from the far rim of its top face to the near rim on the floor.
 
 Occlusion: a pole stands *in front of* whatever the frame shows behind it, so it is pasted only where
-every column it covers is drivable at its contact row (nothing nearer in that column), and never on an
-ignored pixel. Frames where no place passes that test come back unchanged.
+every column it covers is drivable from its contact row down (nothing nearer in that column), and
+never on an ignored pixel. A pole that finds no such place is skipped.
+
+Round 19 (BENCHMARKS.md, the model card) trained the bundled model with ``--poles 0.5`` and no bases:
+bases made floor decals read as obstacles.
 """
 
 from __future__ import annotations
@@ -84,7 +87,10 @@ class PoleConfig:
     count: tuple[int, int] = (1, 3)
     diameter_m: tuple[float, float] = (0.012, 0.06)
     height_m: tuple[float, float] = (0.3, 1.9)
-    base_prob: float = 0.5
+    # off: measured in round 19 (BENCHMARKS.md) on held-out train-split worlds, pasted bases at 0.5 cut
+    # the thin columns missed further (23 % against 28 % without bases, 31 % for the bundled model) but
+    # raised false near obstacles by 43 % (floor decals read as bases), and drove 12/24 against 14/24
+    base_prob: float = 0.0
     base_radius_m: tuple[float, float] = (0.06, 0.22)
     base_thickness_m: tuple[float, float] = (0.01, 0.05)
     texture_prob: float = 0.4
