@@ -250,20 +250,11 @@ def test_adapt_on_a_tiny_site_raises_heldout_miou(tmp_path: Path):
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
-def test_adapt_refuses_a_squeeze_that_is_not_a_probability(bad, tmp_path: Path):
+@pytest.mark.parametrize("field, option", [("squeeze_prob", "--squeeze"), ("pole_prob", "--poles")])
+def test_adapt_refuses_an_augmentation_chance_that_is_not_a_probability(bad, field, option, tmp_path: Path):
     with pytest.raises(InputError, match="probability"):
-        AdaptConfig(squeeze_prob=bad).validate()
+        AdaptConfig(**{field: bad}).validate()
     res = CliRunner().invoke(
-        cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), "--squeeze", str(bad)]
+        cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), option, str(bad)]
     )
-    assert res.exit_code == 2 and "--squeeze" in res.output
-
-
-@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
-def test_adapt_refuses_a_pole_probability_that_is_not_one(bad, tmp_path: Path):
-    with pytest.raises(InputError, match="probability"):
-        AdaptConfig(pole_prob=bad).validate()
-    res = CliRunner().invoke(
-        cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), "--poles", str(bad)]
-    )
-    assert res.exit_code == 2 and "--poles" in res.output
+    assert res.exit_code == 2 and option in res.output

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, astuple
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ from floorline.segmentation.poles import FloorGeometry, Pole, PoleConfig, draw_p
 W, H = 320, 240
 CAM = PinholeCamera.from_fov(W, H, math.radians(80.0))
 HEIGHT, TILT = 0.4, math.radians(20.0)
-GEOM = FloorGeometry(CAM.fx, CAM.fy, CAM.cx, CAM.cy, HEIGHT, TILT)
+GEOM = FloorGeometry(CAM, HEIGHT, TILT)
 T_BO = T_base_optical(HEIGHT, TILT)
 
 
@@ -201,8 +201,12 @@ def test_training_frames_take_the_floor_geometry_from_the_datasets_rig_and_paste
     ds = _RigDataset()
     cfg = AugmentConfig(poles=PoleConfig(prob=1.0, count=(3, 3)))
     frames = SegmentationFrames(ds, range(4), (W, H), cfg, seed=0)
+
     # the rig's 640×480 intrinsics halved, pixel-centre convention: the test's own 320×240 camera
-    assert astuple(frames.floor) == pytest.approx(astuple(GEOM), rel=1e-4)
+    def facts(g):
+        return (g.fx_px, g.fy_px, g.cx_px, g.cy_px, g.height_m, g.tilt_rad)
+
+    assert facts(frames.floor) == pytest.approx(facts(GEOM), rel=1e-4)
     plain = SegmentationFrames(ds, range(4), (W, H), AugmentConfig(), seed=0)
     more = sum(int((frames[i][1] == 0).sum() - (plain[i][1] == 0).sum()) for i in range(4))
     assert more > 0

@@ -284,8 +284,7 @@ def floor_geometry(dataset: object, input_size: tuple[int, int]) -> FloorGeometr
     if cam is None:
         return None
     w, h = input_size
-    scaled = cam.model().scaled(w, h)
-    return FloorGeometry(scaled.fx, scaled.fy, scaled.cx, scaled.cy, float(cam.height_m), float(cam.tilt_rad))
+    return FloorGeometry(cam.model().scaled(w, h), float(cam.height_m), float(cam.tilt_rad))
 
 
 class SegmentationFrames(TorchDataset):

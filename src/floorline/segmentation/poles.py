@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 
 from floorline.errors import InputError
+from floorline.geometry.camera import PinholeCamera, floor_point_tilted_camera
 
 IGNORE = 255
 
@@ -42,31 +43,45 @@ IGNORE = 255
 class FloorGeometry:
     """A level-mounted, downward-pitched camera over a flat floor, at the training image's size.
 
-    ``fx_px``, ``fy_px``, ``cx_px``, ``cy_px``: intrinsics [px] of the resized training frame;
+    ``camera``: the undistorted intrinsics of the resized training frame (``PinholeCamera.scaled``);
     ``height_m``: camera above the floor [m]; ``tilt_rad``: pitch below horizontal [rad].
     """
 
-    fx_px: float
-    fy_px: float
-    cx_px: float
-    cy_px: float
+    camera: PinholeCamera
     height_m: float
     tilt_rad: float
 
+    @property
+    def fx_px(self) -> float:
+        return self.camera.fx
+
+    @property
+    def fy_px(self) -> float:
+        return self.camera.fy
+
+    @property
+    def cx_px(self) -> float:
+        return self.camera.cx
+
+    @property
+    def cy_px(self) -> float:
+        return self.camera.cy
+
     def floor_point(self, u: float, v: float) -> tuple[float, float, float] | None:
-        """The floor point ``(X, Y, Z)`` [m, optical frame] seen at pixel (u, v); None above the horizon."""
-        denom = math.cos(self.tilt_rad) * (v - self.cy_px) + math.sin(self.tilt_rad) * self.fy_px
-        if denom <= 1e-6:
+        """The floor point ``(X, Y, Z)`` [m, optical frame] seen at pixel (u, v); None above the horizon
+        (paper Eq. 3, :func:`floorline.geometry.camera.floor_point_tilted_camera`)."""
+        p, valid = floor_point_tilted_camera(self.camera, [(u, v)], self.height_m, self.tilt_rad)
+        if not valid[0]:
             return None
-        z = self.fy_px * self.height_m / denom
-        return (u - self.cx_px) / self.fx_px * z, (v - self.cy_px) / self.fy_px * z, z
+        return float(p[0, 0]), float(p[0, 1]), float(p[0, 2])
 
     def project(self, p: tuple[float, float, float]) -> tuple[float, float] | None:
-        """Pixel (u, v) of an optical-frame point; None behind the camera (Z ≤ 5 cm)."""
-        x, y, z = p
-        if z <= 0.05:
+        """Pixel (u, v) of an optical-frame point; None nearer than 5 cm to the camera plane (a pole
+        drawn that close would be wider than the frame)."""
+        if p[2] <= 0.05:
             return None
-        return self.cx_px + self.fx_px * x / z, self.cy_px + self.fy_px * y / z
+        uv, _ = self.camera.project([p])
+        return float(uv[0, 0]), float(uv[0, 1])
 
     def up(self) -> tuple[float, float, float]:
         """The world's up direction in the optical frame (unit)."""
