@@ -13,7 +13,8 @@ cycle moves one station (0.2 m) along the plan it just got, ``cycles`` times. Pe
   Δs = 0.2 m → 51 stations); ``cycle_total`` = occupancy + plan_total.
 - beside it, in the same run on each cycle's bounds and initial state (solved after the loop),
   :func:`solve_cold_apollo` (fresh OSQP setup,
-  default settings, Apollo's weights 1/20/1000/50000) and its ratio to the warm QP.
+  default settings, Apollo's weights 1/20/1000/50000) and its ratio to the planner's QP (DAQP on the
+  condensed problem by default, ``qp_solver``).
 """
 
 from __future__ import annotations
@@ -161,6 +162,7 @@ def run_planner_benchmark(cycles: int = 200, seed: int = 0, columns: int = 640) 
     cold_med = float(np.median(cold_ms)) if cold_ms else float("nan")
     return {
         "cycles": cycles,
+        "qp_solver": cfg.qp_solver,
         "horizon_m": cfg.horizon,
         "ds_m": cfg.ds,
         "stations": planner.n,
@@ -217,7 +219,7 @@ def markdown_section(result: dict[str, Any], command: str) -> str:
         "occupancy": f"occupancy update ({result['columns']}-column frame)",
         "rough_path": "rough path (grid clearances + DP)",
         "bounds": "bounds",
-        "qp": "QP (warm OSQP, one setup)",
+        "qp": f"QP ({result.get('qp_solver', 'osqp')}, one workspace)",
         "plan_total": "planner total",
         "total": "whole cycle (occupancy + planner)",
     }
@@ -227,7 +229,7 @@ def markdown_section(result: dict[str, Any], command: str) -> str:
     it = result["qp_iterations"]
     lines += [
         "",
-        f"OSQP iterations (warm): median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']}. "
+        f"QP iterations ({result.get('qp_solver', 'osqp')}): median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']}. "
         f"Statuses: {result['statuses']}. Closest approach of any driven plan to an obstacle point: "
         f"{result['min_clearance_m']:.3f} m (radius {result['robot_radius_m']} m).",
     ]
@@ -339,6 +341,7 @@ def run_field_benchmark(worlds: int = 4, seed: int = 0, split: str = "test", max
     total = cyc["total"]
     return {
         "scene": "field",
+        "qp_solver": LocalPlannerConfig().qp_solver,
         "worlds": worlds,
         "split": split,
         "seed": seed,
@@ -364,7 +367,8 @@ def field_markdown(result: dict[str, Any], command: str) -> str:
     st = result["stage_ms"]
     lines = [
         f"{result['date']}, {result['machine']}, `{command}`: {result['worlds']} {result['split']}-split field "
-        f"worlds, lidar, {result['cycles']} planning cycles ({result['replan_cycles']} with a replan).",
+        f"worlds, lidar, {result['cycles']} planning cycles ({result['replan_cycles']} with a replan), "
+        f"path QP by {result.get('qp_solver', 'osqp')}.",
         "",
         "| stage | median ms | p95 ms |",
         "|---|---|---|",

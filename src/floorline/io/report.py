@@ -307,7 +307,7 @@ def plot_local_plan(path: str | Path, reference: Any, pose: NDArray[np.float64],
         ax.set_xlabel("s [m]")
         ax.set_ylabel("l [m] (left +)")
         ax.set_title(
-            f"(a) Frenet frame: status {plan.status}, {plan.qp_iterations} OSQP iterations", fontsize=9
+            f"(a) Frenet frame: status {plan.status}, {plan.qp_iterations} QP iterations", fontsize=9
         )
         ax.legend(fontsize=7, loc="upper right")
         ax = axes[1]

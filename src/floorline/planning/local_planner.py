@@ -35,6 +35,8 @@ import numpy as np
 
 from floorline.geometry.transforms import wrap_angle
 from floorline.planning.bounds import lateral_bounds
+from floorline.planning.condensed_jerk import CondensedJerkPathQP
+from floorline.planning.errors import PlanningInputError
 from floorline.planning.frenet import frenet_to_cartesian, frenet_to_states, states_to_frenet
 from floorline.planning.piecewise_jerk import (
     SOLVED,
@@ -55,6 +57,9 @@ from floorline.planning.rough_path import (
 )
 
 STATUSES = ("ok", "stitched", "fallback_previous", "fallback_rough", "blocked", "stop")
+#: The path QP's solvers: ``daqp`` the condensed problem, exact (:mod:`condensed_jerk`); ``osqp``
+#: Apollo's sparse form by ADMM (:mod:`piecewise_jerk`), round 19 and earlier.
+QP_SOLVERS = ("daqp", "osqp")
 
 
 @dataclass(frozen=True)
@@ -73,9 +78,12 @@ class LocalPlannerConfig:
     ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it). ``goal_tolerance`` [m]:
     the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
     ``goal_pin_min_m`` [m]. ``relax_factor``: an infeasible QP is retried with the l′, l″ limits
-    times this (and the jerk limit times its square). ``qp_max_iter``: OSQP's iteration budget per
-    solve (a converging solve takes tens; an infeasible one would run to the budget, so it bounds the
-    cycle's time). ``rough_fallback``: when neither QP solves, drive the DP rough path itself (lightly
+    times this (and the jerk limit times its square). ``qp_solver``: ``daqp`` (default: the
+    condensed problem, solved exactly) or ``osqp`` (Apollo's sparse form by ADMM, rounds 1–19; see
+    ``QP_SOLVERS``). ``qp_max_iter``: OSQP's iteration budget per solve (an infeasible solve runs to
+    it, so it bounds the cycle's time); DAQP gets at least 1000 active-set changes, a guard against
+    cycling that no recorded solve came near (29 at p95). ``rough_fallback``: when neither QP solves,
+    drive the DP rough path itself (lightly
     smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
     limits of the QP may admit no path while the DP has found one a differential drive can follow
     slowly (status ``fallback_rough``). ``escape_m`` [m]: a robot closer than ``radius`` to an
@@ -110,6 +118,13 @@ class LocalPlannerConfig:
     qp_max_iter: int = 250
     rough_fallback: bool = True
     escape_m: float = 0.5
+    qp_solver: str = "daqp"
+
+    def __post_init__(self) -> None:
+        if self.qp_solver not in QP_SOLVERS:
+            raise PlanningInputError(
+                f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}", field="qp_solver"
+            )
 
     @property
     def stations(self) -> int:
@@ -174,15 +189,13 @@ class LocalPlanner:
         self.config = config or LocalPlannerConfig()
         c = self.config
         self.n = c.stations
-        self.qp = PiecewiseJerkPathQP(self.n, c.ds, c.weights, c.limits, max_iter=c.qp_max_iter)
+        self.qp = self._path_qp(c.limits)
         # A differential-drive robot can follow any curvature at low speed: when the comfortable
         # limits leave no feasible path (an obstacle close ahead), a second workspace with the limits
         # relaxed by ``relax_factor`` is tried before giving up. Both are set up once.
         f = c.relax_factor
         relaxed = PathLimits(dl=c.limits.dl * f, ddl=c.limits.ddl * f, dddl=c.limits.dddl * f * f)
-        self.qp_relaxed = (
-            PiecewiseJerkPathQP(self.n, c.ds, c.weights, relaxed, max_iter=c.qp_max_iter) if f > 1 else None
-        )
+        self.qp_relaxed = self._path_qp(relaxed) if f > 1 else None
         self._rough_cfg = c.rough_config()
         self._l_samples = lateral_samples(self._rough_cfg)
         self._ref_col = int(np.argmin(np.abs(self._l_samples)))
@@ -190,6 +203,13 @@ class LocalPlanner:
         self.previous: LocalPlan | None = None
         # Full-horizon Frenet solution of the last successful QP: (stations, l, dl, ddl).
         self._prev_solution: tuple[np.ndarray, ...] | None = None
+
+    def _path_qp(self, limits: PathLimits) -> PiecewiseJerkPathQP | CondensedJerkPathQP:
+        c = self.config
+        if c.qp_solver == "osqp":
+            return PiecewiseJerkPathQP(self.n, c.ds, c.weights, limits, max_iter=c.qp_max_iter)
+        # an active-set solve needs tens of changes; the budget only guards against cycling
+        return CondensedJerkPathQP(self.n, c.ds, c.weights, limits, max_iter=max(c.qp_max_iter, 1000))
 
     def set_reference(self, reference_line: ReferenceLine) -> None:
         """Follow a new reference line (a global replan), keeping the QP workspaces (no new OSQP

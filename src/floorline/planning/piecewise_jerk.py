@@ -1,5 +1,10 @@
 """Piecewise-jerk lateral path QP (Apollo's formulation, DESIGN §5.5), solved with OSQP.
 
+This is the sparse form and the reference. Since round 20 the local planner solves the same problem
+condensed onto its curvatures, exactly, with DAQP (:mod:`floorline.planning.condensed_jerk`): on
+recorded field episodes, this ADMM solve stopped at its iteration budget in most cycles (the planner's
+``qp_solver="osqp"`` brings it back).
+
 Decision vector ``x = [l_0..l_{n−1}, l′_0..l′_{n−1}, l″_0..l″_{n−1}]`` on stations ``s_i = s_0 + iΔs``
 (``l`` lateral offset [m] in the Frenet frame, primes are d/ds). Between stations the third derivative
 is constant, which gives the two continuity equalities below. Objective (paper Eq. 9 plus a soft
@@ -62,6 +67,7 @@ from floorline.planning.errors import PlanningInputError
 SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 SOLVED_INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 MAX_ITER_REACHED = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+PRIMAL_INFEASIBLE = int(osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE)
 #: A solve stopped by its iteration budget is kept when its iterate violates no row by more than this
 #: (m, and the matching units of l′, l″ rows): a real-time planner takes the nearly converged path
 #: rather than none; the planner's dense collision check still guards it.
