@@ -1,6 +1,6 @@
 """Record the local planner's path QPs in lidar episodes on train-split worlds, then solve each again
-with OSQP on the sparse form (round 19's planner: 250 iterations, warm-started) and with DAQP on the
-condensed form (the planner since round 20), against a reference optimum (round 20, issue 10 item 7).
+with OSQP on the sparse form (the planner's default: 250 iterations, warm-started) and with DAQP on
+the condensed form (``qp_solver="daqp"``), against a reference optimum (round 20, issue 10 item 7).
 
     PYTHONPATH=src python benchmarks/qp_solver_replay.py record OUT.pkl field:11800 office:11801
     PYTHONPATH=src python benchmarks/qp_solver_replay.py replay OUT.pkl [MORE.pkl ...]
@@ -108,10 +108,10 @@ def replay(paths: list[str]) -> None:
     refs = [reference(r) for r in recs]
     print(f"{len(recs)} QPs, {sum(x is None for x in refs)} infeasible by the reference")
     solvers = {
-        "OSQP, sparse form, 250 iterations (round 19)": lambda r: pj.PiecewiseJerkPathQP(
+        "OSQP, sparse form, 250 iterations (the default)": lambda r: pj.PiecewiseJerkPathQP(
             r["n"], r["ds"], r["weights"], r["limits"], max_iter=250
         ),
-        "DAQP, condensed form (round 20)": lambda r: cj.CondensedJerkPathQP(
+        "DAQP, condensed form (qp_solver=daqp)": lambda r: cj.CondensedJerkPathQP(
             r["n"], r["ds"], r["weights"], r["limits"]
         ),
     }

@@ -13,7 +13,7 @@ from scipy.optimize import LinearConstraint, minimize
 
 from floorline.planning.condensed_jerk import CondensedJerkPathQP, propagation_maps
 from floorline.planning.errors import PlanningInputError
-from floorline.planning.local_planner import LocalPlannerConfig
+from floorline.planning.local_planner import LocalPlanner, LocalPlannerConfig
 from floorline.planning.piecewise_jerk import (
     PRIMAL_INFEASIBLE,
     SOLVED,
@@ -22,6 +22,7 @@ from floorline.planning.piecewise_jerk import (
     PiecewiseJerkPathQP,
     _structure,
 )
+from floorline.planning.reference_line import ReferenceLine
 
 DS = 0.2
 
@@ -176,6 +177,47 @@ def test_infeasible_bad_bounds_and_bad_shapes():
 
 
 def test_planner_config_names_its_solver():
-    assert LocalPlannerConfig().qp_solver == "daqp"
+    ref = ReferenceLine.from_waypoints(np.array([[0.0, 0.0], [12.0, 0.0]]))
+    assert isinstance(LocalPlanner(ref, LocalPlannerConfig()).qp, PiecewiseJerkPathQP)  # the default
+    daqp_planner = LocalPlanner(ref, LocalPlannerConfig(qp_solver="daqp", qp_consistency=0.5))
+    assert isinstance(daqp_planner.qp, CondensedJerkPathQP) and daqp_planner.qp.consistency == 0.5
+    assert isinstance(daqp_planner.qp_relaxed, CondensedJerkPathQP)
     with pytest.raises(PlanningInputError, match="qp_solver"):
         LocalPlannerConfig(qp_solver="cvx")
+
+
+def test_consistency_term_encodes_its_objective_and_pulls_towards_the_previous_plan():
+    n = 21
+    w = PathWeights()
+    lo, hi = np.full(n, -1.0), np.full(n, 1.0)
+    lo[6:12] = 0.2
+    init = (0.1, 0.0, 0.0)
+    free = CondensedJerkPathQP(n, DS, w).solve((lo, hi), init)
+    qp = CondensedJerkPathQP(n, DS, w, consistency=2.0)
+    l_prev = np.full(n, 0.6)
+    l_prev[15:] = np.nan  # the previous plan ends at station 14
+    res = qp.solve((lo, hi), init, l_prev=l_prev)
+    assert res.ok
+
+    # the optimum of the objective with the term added, written out: no feasible point does better
+    def total(x: np.ndarray) -> float:
+        m = np.isfinite(l_prev)
+        return objective(x, n, DS, w) + DS * 2.0 * np.sum((x[:n][m] - l_prev[m]) ** 2)
+
+    x_res = np.concatenate([res.l, res.dl, res.ddl])
+    x_free = np.concatenate([free.l, free.dl, free.ddl])
+    assert total(x_res) < total(x_free)
+    rng = np.random.default_rng(3)
+    for _ in range(20):  # feasible perturbations of the curvature never lower the total
+        u = res.ddl + 1e-3 * rng.normal(size=n)
+        u[0] = 0.0
+        x = state(qp, u, init)
+        if np.all(x[:n] >= lo) and np.all(x[:n] <= hi):
+            assert total(x) >= total(x_res) - 1e-9
+    # towards the previous plan where it exists, not beyond it
+    assert np.mean(np.abs(res.l[:15] - 0.6)) < np.mean(np.abs(free.l[:15] - 0.6))
+    # a previous plan that covers nothing changes nothing
+    none = qp.solve((lo, hi), init, l_prev=np.full(n, np.nan))
+    np.testing.assert_allclose(none.l, free.l, atol=1e-9)
+    with pytest.raises(PlanningInputError, match="consistency"):
+        CondensedJerkPathQP(n, DS, consistency=-1.0)

@@ -61,11 +61,12 @@ def advance(plan, k: int = 1) -> np.ndarray:
     return np.array([plan.xy[k, 0], plan.xy[k, 1], plan.theta[k]])
 
 
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
 @pytest.mark.parametrize("seed", range(8))
-def test_random_feasible_scenes_keep_the_radius(seed):
+def test_random_feasible_scenes_keep_the_radius(seed, solver):
     ref = curved_line(seed)
     pts, _ = lane_scene(seed, ref)
-    cfg = LocalPlannerConfig()
+    cfg = LocalPlannerConfig(qp_solver=solver)
     planner = LocalPlanner(ref, cfg)
     pose = start_pose(ref)
     statuses = []

@@ -24,15 +24,23 @@ continuity equalities disappear; the decision vector is u alone with ``u_0 = l�
 boxes ``M0 u ∈ [l_min − c0, l_max − c0]`` and the l′ limits ``M1 u ∈ [−dl − c1, dl − c1]`` at
 stations 1..n−1 (station 0 is the initial state), and the jerk rows ``D u ∈ ±dddl Δs``.
 
-**Why not OSQP here.** On 1943 QPs recorded in four train-split lidar episodes (BENCHMARKS, round
+**Why an exact solver.** On 1943 QPs recorded in four train-split lidar episodes (BENCHMARKS, round
 20), OSQP (ADMM) stopped at its 250-iteration budget in most solves. 425 feasible problems failed,
 and the paths it accepted at the budget were up to 0.59 m from the optimum. The dense condensed
 problem has 51 variables and about 200 rows. DAQP (Arnström, Bemporad and Axehill, 2022) solves it
 to the exact optimum (1e-6 m against an interior-point solver) in 0.14 ms median and 0.17 ms p95
-(8 iterations median). It found all 340 infeasible problems infeasible, in as few.
+(8 iterations median). It found all 340 infeasible problems infeasible, in as few. It is the planner's option
+``qp_solver="daqp"``, not its default: on 96 paired train-split episodes the camera drove worse with
+it (BENCHMARKS, round 20).
 
 Each solve is cold (no state between cycles), so a cycle's result depends on its inputs alone: this
 keeps episodes bit-reproducible whatever came before.
+
+**Consistency with the previous plan** (optional, ``consistency`` > 0): the term
+``w_c Σ (l_i − l_prev,i)²`` (an integral weight per metre, like the others) over the stations the
+previous plan covers keeps a plan from jumping with every flicker of the obstacles. OSQP's warm start at
+its iteration budget did this implicitly: its iterate moved only part of the way from the previous
+solution towards each cycle's optimum.
 """
 
 # ruff: noqa: E741  (``l`` is the Frenet lateral offset, the paper's and Apollo's name)
@@ -98,6 +106,7 @@ class CondensedJerkPathQP:
         limits: PathLimits | None = None,
         *,
         max_iter: int = 1000,
+        consistency: float = 0.0,
     ) -> None:
         if n < 3:
             raise PlanningInputError(f"need at least 3 stations, got {n}", field="n")
@@ -109,7 +118,10 @@ class CondensedJerkPathQP:
         w = self.weights
         if min(w.l, w.dl, w.ddl, w.dddl) < 0 or w.l <= 0:
             raise PlanningInputError(f"weights must be >= 0 and w_l > 0, got {w}", field="weights")
+        if not (consistency >= 0 and np.isfinite(consistency)):
+            raise PlanningInputError(f"consistency must be >= 0, got {consistency}", field="consistency")
         self.max_iter = int(max_iter)
+        self.consistency = float(consistency)
         self._w_l = w.l
         M0, M1 = propagation_maps(n, self.ds)
         self._M0, self._M1 = M0, M1
@@ -145,11 +157,14 @@ class CondensedJerkPathQP:
         l_end: float = 0.0,
         w_l: float | None = None,
         warm_x: np.ndarray | None = None,
+        l_prev: np.ndarray | None = None,
     ) -> QPResult:
         """Solve for bounds ``(l_min, l_max)`` (length n each, m) from ``init_state = (l, l′, l″)``.
 
         ``w_l`` overrides the l weight for this and later cycles (dynamic weights). ``warm_x`` is
         accepted for interface parity and ignored: each solve is cold (module docstring).
+        ``l_prev`` (length n, m; NaN where the previous plan does not reach) is the previous plan at
+        these stations, for the consistency term.
         """
         del warm_x
         t0 = time.perf_counter()
@@ -172,6 +187,14 @@ class CondensedJerkPathQP:
         c0, c1 = self._affine((l0, dl0, ddl0))
         H = self._H_rest + self._w_l * self._H_l
         f = 2.0 * ds * (self._w_l * self._M0.T @ c0 + w.dl * self._M1.T @ c1)
+        if l_prev is not None and self.consistency > 0:
+            lp = np.asarray(l_prev, dtype=float)
+            if lp.shape != (n,):
+                raise PlanningInputError(f"l_prev must have length {n}", field="l_prev")
+            m = np.isfinite(lp)
+            Mm = self._M0[m]
+            H = H + 2.0 * ds * self.consistency * (Mm.T @ Mm)
+            f = f + 2.0 * ds * self.consistency * (Mm.T @ (c0[m] - lp[m]))
         f += 2.0 * ds * (w.end_l * (c0[-1] - l_end) * self._M0[-1] + w.end_dl * c1[-1] * self._M1[-1])
         jerk = lim.dddl * ds
         u_lo = np.full(n, -lim.ddl)

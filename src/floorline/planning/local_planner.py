@@ -57,8 +57,9 @@ from floorline.planning.rough_path import (
 )
 
 STATUSES = ("ok", "stitched", "fallback_previous", "fallback_rough", "blocked", "stop")
-#: The path QP's solvers: ``daqp`` the condensed problem, exact (:mod:`condensed_jerk`); ``osqp``
-#: Apollo's sparse form by ADMM (:mod:`piecewise_jerk`), round 19 and earlier.
+#: The path QP's solvers: ``osqp`` Apollo's sparse form by ADMM (:mod:`piecewise_jerk`), the default;
+#: ``daqp`` the condensed problem, solved exactly (:mod:`condensed_jerk`): 4–5× faster per cycle's QP,
+#: but not the default, because the camera drove worse with it on train-split worlds (BENCHMARKS, round 20).
 QP_SOLVERS = ("daqp", "osqp")
 
 
@@ -78,11 +79,12 @@ class LocalPlannerConfig:
     ``s_robot + v·latency_s`` (time the cycle takes before the robot uses it). ``goal_tolerance`` [m]:
     the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
     ``goal_pin_min_m`` [m]. ``relax_factor``: an infeasible QP is retried with the l′, l″ limits
-    times this (and the jerk limit times its square). ``qp_solver``: ``daqp`` (default: the
-    condensed problem, solved exactly) or ``osqp`` (Apollo's sparse form by ADMM, rounds 1–19; see
-    ``QP_SOLVERS``). ``qp_max_iter``: OSQP's iteration budget per solve (an infeasible solve runs to
+    times this (and the jerk limit times its square). ``qp_solver``: ``osqp`` (default: Apollo's
+    sparse form by ADMM) or ``daqp`` (the condensed problem, solved exactly; see ``QP_SOLVERS``). ``qp_max_iter``: OSQP's iteration budget per solve (an infeasible solve runs to
     it, so it bounds the cycle's time); DAQP gets at least 1000 active-set changes, a guard against
-    cycling that no recorded solve came near (29 at p95). ``rough_fallback``: when neither QP solves,
+    cycling that no recorded solve came near (29 at p95). ``qp_consistency`` [per metre]: with
+    ``daqp``, the weight that keeps each plan near the previous one (``condensed_jerk``; OSQP's warm
+    start at its budget does this implicitly); 0 by default, 1.0 was tried in round 20. ``rough_fallback``: when neither QP solves,
     drive the DP rough path itself (lightly
     smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
     limits of the QP may admit no path while the DP has found one a differential drive can follow
@@ -118,7 +120,8 @@ class LocalPlannerConfig:
     qp_max_iter: int = 250
     rough_fallback: bool = True
     escape_m: float = 0.5
-    qp_solver: str = "daqp"
+    qp_solver: str = "osqp"
+    qp_consistency: float = 0.0
 
     def __post_init__(self) -> None:
         if self.qp_solver not in QP_SOLVERS:
@@ -209,7 +212,9 @@ class LocalPlanner:
         if c.qp_solver == "osqp":
             return PiecewiseJerkPathQP(self.n, c.ds, c.weights, limits, max_iter=c.qp_max_iter)
         # an active-set solve needs tens of changes; the budget only guards against cycling
-        return CondensedJerkPathQP(self.n, c.ds, c.weights, limits, max_iter=max(c.qp_max_iter, 1000))
+        return CondensedJerkPathQP(
+            self.n, c.ds, c.weights, limits, max_iter=max(c.qp_max_iter, 1000), consistency=c.qp_consistency
+        )
 
     def set_reference(self, reference_line: ReferenceLine) -> None:
         """Follow a new reference line (a global replan), keeping the QP workspaces (no new OSQP
@@ -412,13 +417,16 @@ class LocalPlanner:
         # QP, warm-started from the previous solution moved to the new stations.
         w_l = self._dynamic_w_l(l_r, float(np.min(grid.clearance[:, self._ref_col])))
         warm = None
+        extra: dict[str, np.ndarray] = {}
         if self._prev_solution is not None:
             ps, pl, pdl, pddl = self._prev_solution
             warm = np.concatenate([np.interp(stations, ps, a) for a in (pl, pdl, pddl)])
-        res = self.qp.solve(bounds_t, init, w_l=w_l, warm_x=warm)
+            if isinstance(self.qp, CondensedJerkPathQP):
+                extra["l_prev"] = np.where(stations <= ps[-1] + 1e-9, warm[: self.n], np.nan)
+        res = self.qp.solve(bounds_t, init, w_l=w_l, warm_x=warm, **extra)
         solved = res.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res.l))
         if not solved and self.qp_relaxed is not None:
-            res2 = self.qp_relaxed.solve(bounds_t, init, w_l=w_l, warm_x=warm)
+            res2 = self.qp_relaxed.solve(bounds_t, init, w_l=w_l, warm_x=warm, **extra)
             if res2.status_val in (SOLVED, SOLVED_INACCURATE) and np.all(np.isfinite(res2.l)):
                 res = QPResult(res2.l, res2.dl, res2.ddl, res2.status, res2.status_val,
                                res.iterations + res2.iterations, res.solve_ms + res2.solve_ms)  # fmt: skip

@@ -1,9 +1,10 @@
 """Piecewise-jerk lateral path QP (Apollo's formulation, DESIGN §5.5), solved with OSQP.
 
-This is the sparse form and the reference. Since round 20 the local planner solves the same problem
-condensed onto its curvatures, exactly, with DAQP (:mod:`floorline.planning.condensed_jerk`): on
-recorded field episodes, this ADMM solve stopped at its iteration budget in most cycles (the planner's
-``qp_solver="osqp"`` brings it back).
+This is the local planner's default. The same problem condensed onto its curvatures and solved
+exactly by DAQP is :mod:`floorline.planning.condensed_jerk` (``LocalPlannerConfig.qp_solver="daqp"``).
+On QPs recorded in train-split lidar episodes this ADMM solve stops at its iteration budget in most
+cycles (BENCHMARKS, round 20), yet the exact solver drove the camera worse on train-split worlds, so
+it is an option and not the default.
 
 Decision vector ``x = [l_0..l_{n−1}, l′_0..l′_{n−1}, l″_0..l″_{n−1}]`` on stations ``s_i = s_0 + iΔs``
 (``l`` lateral offset [m] in the Frenet frame, primes are d/ds). Between stations the third derivative
