@@ -73,6 +73,12 @@ SWEEPS = {
     # (``perception``: attributes of every mode's perception)
     "r18": (("window test alone (round 17)", {}),
             ("isolated cells only (0.10 m)", {"perception": {"thin_isolation_m": 0.10}})),
+    # round 20: three of the camera's losses with the exact QP solver were early collisions with
+    # objects it had not yet mapped, where round 19's code, driving 19-36 % of its cycles from
+    # fallbacks, got through; the camera maps an object after several frames, and at a lower top
+    # speed it gets more of them per metre (0.35 m/s set beforehand, not swept)
+    "r20": (("top speed 0.5 m/s (round 19)", {}),
+            ("camera top speed 0.35 m/s", {"camera": {"max_speed_mps": 0.35}})),
 }  # fmt: skip
 
 

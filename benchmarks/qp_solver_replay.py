@@ -4,6 +4,10 @@ the condensed form (``qp_solver="daqp"``), against a reference optimum (round 20
 
     PYTHONPATH=src python benchmarks/qp_solver_replay.py record OUT.pkl field:11800 office:11801
     PYTHONPATH=src python benchmarks/qp_solver_replay.py replay OUT.pkl [MORE.pkl ...]
+    PYTHONPATH=src python benchmarks/qp_solver_replay.py osqp-settings OUT.pkl [MORE.pkl ...]
+
+``osqp-settings`` solves the same QPs with OSQP under other settings (ρ, adaptive-ρ interval, Ruiz
+scaling, α, the duality-gap test, tolerance, variable scale, budget).
 
 The reference is Clarabel (an interior-point solver) when it is importable (``pip install
 clarabel``; not a floorline dependency), else OSQP with 20000 iterations at 1e-7. A problem counts as
@@ -100,21 +104,49 @@ def _rest(w: pj.PathWeights) -> tuple[float, ...]:
     return (w.dl, w.ddl, w.dddl, w.end_l, w.end_dl, w.end_ddl)
 
 
-def replay(paths: list[str]) -> None:
+def _osqp(**kw):
+    budget = kw.pop("max_iter", 250)
+    return lambda r: pj.PiecewiseJerkPathQP(r["n"], r["ds"], r["weights"], r["limits"], max_iter=budget, **kw)
+
+
+#: OSQP settings tried on the recorded QPs (``osqp-settings``)
+OSQP_VARIANTS = {
+    "rho 0.01": {"rho": 0.01},
+    "rho 1": {"rho": 1.0},
+    "rho 10": {"rho": 10.0},
+    "adaptive rho interval auto": {"adaptive_rho_interval": 0},
+    "adaptive rho interval 5": {"adaptive_rho_interval": 5},
+    "Ruiz scaling 10": {"scaling": 10},
+    "alpha 1": {"alpha": 1.0},
+    "no duality-gap test": {"check_dualgap": 0},
+    "no duality-gap test, eps 1e-3": {"check_dualgap": 0, "eps": 1e-3},
+    "no duality-gap test, variable scale L = 0.6": {"check_dualgap": 0, "length_scale": 0.6},
+    "no duality-gap test, variable scale L = 3": {"check_dualgap": 0, "length_scale": 3.0},
+    "4000 iterations": {"max_iter": 4000},
+    "4000 iterations, no duality-gap test": {"max_iter": 4000, "check_dualgap": 0},
+}
+
+
+def replay(paths: list[str], variants: bool = False) -> None:
     recs: list[dict] = []
     for p in paths:
         with open(p, "rb") as f:
             recs += pickle.load(f)
     refs = [reference(r) for r in recs]
     print(f"{len(recs)} QPs, {sum(x is None for x in refs)} infeasible by the reference")
+    print(
+        "| solver | feasible: solved | feasible: failed | infeasible: accepted | infeasible: refused | "
+        "iterations median / p95 | ms median / p95 | l error p95 / max (m) |"
+    )
     solvers = {
-        "OSQP, sparse form, 250 iterations (the default)": lambda r: pj.PiecewiseJerkPathQP(
-            r["n"], r["ds"], r["weights"], r["limits"], max_iter=250
-        ),
+        "OSQP, sparse form, 250 iterations (the default)": _osqp(),
         "DAQP, condensed form (qp_solver=daqp)": lambda r: cj.CondensedJerkPathQP(
             r["n"], r["ds"], r["weights"], r["limits"]
         ),
     }
+    if variants:
+        solvers = {"OSQP, the default settings": _osqp()}
+        solvers.update({f"OSQP, {k}": _osqp(**kw) for k, kw in OSQP_VARIANTS.items()})
     for name, make in solvers.items():
         tab: collections.Counter = collections.Counter()
         its, ms, err = [], [], []
@@ -141,9 +173,9 @@ def replay(paths: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3 or sys.argv[1] not in ("record", "replay"):
+    if len(sys.argv) < 3 or sys.argv[1] not in ("record", "replay", "osqp-settings"):
         sys.exit(__doc__)
     if sys.argv[1] == "record":
         record(sys.argv[2], sys.argv[3:])
     else:
-        replay(sys.argv[2:])
+        replay(sys.argv[2:], variants=sys.argv[1] == "osqp-settings")

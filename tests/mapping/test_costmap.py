@@ -304,6 +304,22 @@ def test_a_sensor_may_set_its_lethal_margin_and_stop_clearance() -> None:
     assert oracle.controller_config(ctrl).limits.stop_clearance_m == 0.24
 
 
+def test_a_sensor_may_set_its_top_speed() -> None:
+    from floorline.control.lqr import LQRConfig
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+
+    ctrl = LQRConfig()
+    camera = make_perception("classic", RigConfig())
+    assert camera.controller_config(ctrl).limits.max_speed_mps == ctrl.limits.max_speed_mps  # None keeps it
+    camera.max_speed_mps = 0.35
+    limits = camera.controller_config(ctrl).limits
+    assert limits.max_speed_mps == 0.35
+    # on a straight path far from obstacles and goal the policy drives at the top speed, no faster
+    assert limits.speed(0.0, 0.0, 5.0, 20.0) == pytest.approx(0.35)
+    assert ctrl.limits.speed(0.0, 0.0, 5.0, 20.0) == pytest.approx(ctrl.limits.max_speed_mps)
+
+
 def test_denoise_drops_isolated_cells_and_keeps_groups() -> None:
     cm = room_costmap(denoise_min_group=2)
     raw = np.zeros((10, 10), bool)

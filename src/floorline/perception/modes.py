@@ -112,6 +112,10 @@ class Perception(abc.ABC):
     #: The cost-aware replanner's first-tier margin for this sensor (cells,
     #: ``CostmapPlannerConfig.route_margin_cells``); None keeps the base value (two tiers, 0.5).
     route_margin_cells: float | None = None
+    #: This sensor's top speed (m/s, ``SpeedLimits.max_speed_mps``); None keeps the controller's
+    #: (0.5 m/s). A camera that maps an object only after several frames has fewer of them per
+    #: metre at a higher speed (swept in round 20, ``benchmarks/choose_stack.py --sweep r20``).
+    max_speed_mps: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -150,10 +154,12 @@ class Perception(abc.ABC):
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
         (``regulated_min_speed_mps``, m/s) and, where set, its stop clearance (``stop_clearance_m``,
-        m) in its speed policy."""
+        m) and top speed (``max_speed_mps``, m/s) in its speed policy."""
         limits = replace(base.limits, regulated_min_speed_mps=self.regulated_min_speed_mps)
         if self.stop_clearance_m is not None:
             limits = replace(limits, stop_clearance_m=self.stop_clearance_m)
+        if self.max_speed_mps is not None:
+            limits = replace(limits, max_speed_mps=self.max_speed_mps)
         return replace(base, limits=limits)
 
     def _mask_rays(self, mask: NDArray[np.uint8], pose: NDArray[np.float64]) -> FrameObstacles:
