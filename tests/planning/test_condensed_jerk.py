@@ -184,6 +184,8 @@ def test_planner_config_names_its_solver():
     assert isinstance(daqp_planner.qp_relaxed, CondensedJerkPathQP)
     with pytest.raises(PlanningInputError, match="qp_solver"):
         LocalPlannerConfig(qp_solver="cvx")
+    with pytest.raises(PlanningInputError, match="qp_consistency"):
+        LocalPlannerConfig(qp_solver="daqp", qp_consistency=float("nan"))
 
 
 def test_consistency_term_encodes_its_objective_and_pulls_towards_the_previous_plan():

@@ -13,8 +13,8 @@ cycle moves one station (0.2 m) along the plan it just got, ``cycles`` times. Pe
   Δs = 0.2 m → 51 stations); ``cycle_total`` = occupancy + plan_total.
 - beside it, in the same run on each cycle's bounds and initial state (solved after the loop),
   :func:`solve_cold_apollo` (fresh OSQP setup,
-  default settings, Apollo's weights 1/20/1000/50000) and its ratio to the planner's QP (DAQP on the
-  condensed problem by default, ``qp_solver``).
+  default settings, Apollo's weights 1/20/1000/50000) and its ratio to the planner's QP (``qp_solver``:
+  OSQP on the sparse form by default, or DAQP on the condensed problem).
 """
 
 from __future__ import annotations

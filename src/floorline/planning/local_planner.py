@@ -60,7 +60,7 @@ STATUSES = ("ok", "stitched", "fallback_previous", "fallback_rough", "blocked", 
 #: The path QP's solvers: ``osqp`` Apollo's sparse form by ADMM (:mod:`piecewise_jerk`), the default;
 #: ``daqp`` the condensed problem, solved exactly (:mod:`condensed_jerk`): 4–5× faster per cycle's QP,
 #: but not the default, because the camera drove worse with it on train-split worlds (BENCHMARKS, round 20).
-QP_SOLVERS = ("daqp", "osqp")
+QP_SOLVERS = ("osqp", "daqp")
 
 
 @dataclass(frozen=True)
@@ -80,12 +80,13 @@ class LocalPlannerConfig:
     the plan must end within this of the goal (see ``_pin_goal``), unless the goal is nearer than
     ``goal_pin_min_m`` [m]. ``relax_factor``: an infeasible QP is retried with the l′, l″ limits
     times this (and the jerk limit times its square). ``qp_solver``: ``osqp`` (default: Apollo's
-    sparse form by ADMM) or ``daqp`` (the condensed problem, solved exactly; see ``QP_SOLVERS``). ``qp_max_iter``: OSQP's iteration budget per solve (an infeasible solve runs to
-    it, so it bounds the cycle's time); DAQP gets at least 1000 active-set changes, a guard against
-    cycling that no recorded solve came near (29 at p95). ``qp_consistency`` [per metre]: with
-    ``daqp``, the weight that keeps each plan near the previous one (``condensed_jerk``; OSQP's warm
-    start at its budget does this implicitly); 0 by default, 1.0 was tried in round 20. ``rough_fallback``: when neither QP solves,
-    drive the DP rough path itself (lightly
+    sparse form by ADMM) or ``daqp`` (the condensed problem, solved exactly; see ``QP_SOLVERS``).
+    ``qp_max_iter``: OSQP's iteration budget per solve (an infeasible solve runs to it, so it bounds
+    the cycle's time); DAQP gets at least 1000 active-set changes, a guard against cycling that no
+    recorded solve came near (29 at p95). ``qp_consistency`` [per metre]: with ``daqp``, the weight
+    that keeps each plan near the previous one (``condensed_jerk``; OSQP's warm start at its budget
+    does this implicitly); 0 by default, 1.0 was tried in round 20. ``rough_fallback``: when
+    neither QP solves, drive the DP rough path itself (lightly
     smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
     limits of the QP may admit no path while the DP has found one a differential drive can follow
     slowly (status ``fallback_rough``). ``escape_m`` [m]: a robot closer than ``radius`` to an
@@ -127,6 +128,10 @@ class LocalPlannerConfig:
         if self.qp_solver not in QP_SOLVERS:
             raise PlanningInputError(
                 f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}", field="qp_solver"
+            )
+        if not (self.qp_consistency >= 0 and math.isfinite(self.qp_consistency)):
+            raise PlanningInputError(
+                f"qp_consistency must be >= 0, got {self.qp_consistency}", field="qp_consistency"
             )
 
     @property
