@@ -114,7 +114,9 @@ class Perception(abc.ABC):
     route_margin_cells: float | None = None
     #: This sensor's top speed (m/s, ``SpeedLimits.max_speed_mps``); None keeps the controller's
     #: (0.5 m/s). A camera that maps an object only after several frames has fewer of them per
-    #: metre at a higher speed (swept in round 20, ``benchmarks/choose_stack.py --sweep r20``).
+    #: metre at a higher speed. Every mode keeps None: on 32 train-split worlds ``model`` at 0.35 m/s
+    #: hit 11 objects against 15 but timed out more, 16 against 17 arrivals
+    #: (``benchmarks/choose_stack.py --sweep r20``, BENCHMARKS.md round 20).
     max_speed_mps: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,

@@ -28,19 +28,20 @@ stations 1..n−1 (station 0 is the initial state), and the jerk rows ``D u ∈ 
 20), OSQP (ADMM) stopped at its 250-iteration budget in most solves. 425 feasible problems failed,
 and the paths it accepted at the budget were up to 0.59 m from the optimum. The dense condensed
 problem has 51 variables and about 200 rows. DAQP (Arnström, Bemporad and Axehill, 2022) solves it
-to the exact optimum (1e-6 m against an interior-point solver) in 0.14 ms median and 0.17 ms p95
-(8 iterations median). It found all 340 infeasible problems infeasible, in as few. It is the planner's option
-``qp_solver="daqp"``, not its default: on 96 paired train-split episodes the camera drove worse with
-it (BENCHMARKS, round 20).
+to the exact optimum (within 1e-6 m of an interior-point solver at p95) in 0.22 ms median and
+0.26 ms p95 per call, Python included (8 iterations median). It found all 340 infeasible problems
+infeasible, in as few. It is the planner's option ``qp_solver="daqp"``, not its default: on 96
+paired train-split episodes the camera drove worse with it (BENCHMARKS, round 20).
 
 Each solve is cold (no state between cycles), so a cycle's result depends on its inputs alone: this
 keeps episodes bit-reproducible whatever came before.
 
 **Consistency with the previous plan** (optional, ``consistency`` > 0): the term
 ``w_c Σ (l_i − l_prev,i)²`` (an integral weight per metre, like the others) over the stations the
-previous plan covers keeps a plan from jumping with every flicker of the obstacles. OSQP's warm start at
-its iteration budget did this implicitly: its iterate moved only part of the way from the previous
-solution towards each cycle's optimum.
+previous plan covers is meant to keep a plan from jumping with every flicker of the obstacles, as
+OSQP's warm start at its iteration budget may do implicitly (its iterate moves only part of the way
+from the previous solution each cycle). With w_c = 1 it did not help the camera on train-split
+worlds (BENCHMARKS, round 20).
 """
 
 # ruff: noqa: E741  (``l`` is the Frenet lateral offset, the paper's and Apollo's name)

@@ -85,7 +85,7 @@ class LocalPlannerConfig:
     the cycle's time); DAQP gets at least 1000 active-set changes, a guard against cycling that no
     recorded solve came near (29 at p95). ``qp_consistency`` [per metre]: with ``daqp``, the weight
     that keeps each plan near the previous one (``condensed_jerk``; OSQP's warm start at its budget
-    does this implicitly); 0 by default, 1.0 was tried in round 20. ``rough_fallback``: when
+    may do this implicitly); 0 by default, 1.0 was tried in round 20. ``rough_fallback``: when
     neither QP solves, drive the DP rough path itself (lightly
     smoothed, checked densely against the obstacles) rather than stop: in a dense field the comfort
     limits of the QP may admit no path while the DP has found one a differential drive can follow
