@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import LinearConstraint, minimize
 
@@ -67,10 +67,7 @@ def test_hessian_and_linear_term_encode_the_objective():
     w = PathWeights(1.5, 4.0, 10.0, 40.0, end_l=2.0, end_dl=1.0, end_ddl=0.5)
     qp = CondensedJerkPathQP(n, DS, w)
     init, l_end = (0.3, -0.2, 0.1), 0.25
-    c0, c1 = qp._affine(init)
-    H = qp._H_rest + w.l * qp._H_l
-    f = 2 * DS * (w.l * qp._M0.T @ c0 + w.dl * qp._M1.T @ c1)
-    f += 2 * DS * (w.end_l * (c0[-1] - l_end) * qp._M0[-1] + w.end_dl * c1[-1] * qp._M1[-1])
+    H, f = qp.objective_terms(init, l_end)
     const = objective(state(qp, np.zeros(n), init), n, DS, w, l_end)
     rng = np.random.default_rng(2)
     for _ in range(5):
@@ -78,6 +75,21 @@ def test_hessian_and_linear_term_encode_the_objective():
         assert 0.5 * u @ H @ u + f @ u + const == pytest.approx(
             objective(state(qp, u, init), n, DS, w, l_end), rel=1e-10
         )
+    # with the consistency term: the objective plus w_c Σ (l − l_prev)² over the covered stations
+    qc = CondensedJerkPathQP(n, DS, w, consistency=1.5)
+    l_prev = np.linspace(0.4, -0.2, n)
+    l_prev[9:] = np.nan
+    H, f = qc.objective_terms(init, l_end, l_prev)
+    m = np.isfinite(l_prev)
+
+    def total(u: np.ndarray) -> float:
+        x = state(qc, u, init)
+        return objective(x, n, DS, w, l_end) + DS * 1.5 * np.sum((x[:n][m] - l_prev[m]) ** 2)
+
+    const = total(np.zeros(n))
+    for _ in range(5):
+        u = rng.normal(size=n)
+        assert 0.5 * u @ H @ u + f @ u + const == pytest.approx(total(u), rel=1e-10)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -100,12 +112,13 @@ def test_optimum_matches_osqp_on_the_sparse_form(start, width, side, depth, l0, 
     init = (l0, dl0, 0.0)
     exact = CondensedJerkPathQP(n, DS, PathWeights(l=w_l)).solve((lo, hi), init)
     ref = PiecewiseJerkPathQP(n, DS, PathWeights(l=w_l), max_iter=20000, eps=1e-7).solve((lo, hi), init)
+    assume(ref.status_val in (SOLVED, PRIMAL_INFEASIBLE))  # else the reference is inconclusive
     if ref.status_val == SOLVED:
         assert exact.ok
         assert np.max(np.abs(exact.l - ref.l)) < 1e-4
         assert np.max(np.abs(exact.dl - ref.dl)) < 1e-3
-    else:  # OSQP found it infeasible: so must the exact solver
-        assert not exact.ok
+    else:  # OSQP proved it infeasible: so must the exact solver find it
+        assert exact.status_val == PRIMAL_INFEASIBLE
 
 
 def test_optimum_matches_trust_constr_with_end_weights():

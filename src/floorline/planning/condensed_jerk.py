@@ -150,6 +150,26 @@ class CondensedJerkPathQP:
         c0 = l0 + self.ds * np.arange(self.n) * dl0
         return c0, c1
 
+    def objective_terms(
+        self, init_state: tuple[float, float, float], l_end: float = 0.0, l_prev: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, f)`` of the condensed objective ``½ uᵀHu + fᵀu`` (up to a constant) for this
+        initial state, end target and, with ``consistency`` > 0, previous plan (module docstring)."""
+        n, ds, w = self.n, self.ds, self.weights
+        c0, c1 = self._affine(init_state)
+        H = self._H_rest + self._w_l * self._H_l
+        f = 2.0 * ds * (self._w_l * self._M0.T @ c0 + w.dl * self._M1.T @ c1)
+        f += 2.0 * ds * (w.end_l * (c0[-1] - l_end) * self._M0[-1] + w.end_dl * c1[-1] * self._M1[-1])
+        if l_prev is not None and self.consistency > 0:
+            lp = np.asarray(l_prev, dtype=float)
+            if lp.shape != (n,):
+                raise PlanningInputError(f"l_prev must have length {n}", field="l_prev")
+            m = np.isfinite(lp)
+            Mm = self._M0[m]
+            H = H + 2.0 * ds * self.consistency * (Mm.T @ Mm)
+            f = f + 2.0 * ds * self.consistency * (Mm.T @ (c0[m] - lp[m]))
+        return H, f
+
     def solve(
         self,
         l_bounds: tuple[np.ndarray, np.ndarray],
@@ -169,7 +189,7 @@ class CondensedJerkPathQP:
         """
         del warm_x
         t0 = time.perf_counter()
-        n, ds, lim, w = self.n, self.ds, self.limits, self.weights
+        n, ds, lim = self.n, self.ds, self.limits
         lo = np.asarray(l_bounds[0], dtype=float)
         hi = np.asarray(l_bounds[1], dtype=float)
         if lo.shape != (n,) or hi.shape != (n,):
@@ -186,17 +206,7 @@ class CondensedJerkPathQP:
         if w_l is not None and w_l > 0:
             self._w_l = float(w_l)
         c0, c1 = self._affine((l0, dl0, ddl0))
-        H = self._H_rest + self._w_l * self._H_l
-        f = 2.0 * ds * (self._w_l * self._M0.T @ c0 + w.dl * self._M1.T @ c1)
-        if l_prev is not None and self.consistency > 0:
-            lp = np.asarray(l_prev, dtype=float)
-            if lp.shape != (n,):
-                raise PlanningInputError(f"l_prev must have length {n}", field="l_prev")
-            m = np.isfinite(lp)
-            Mm = self._M0[m]
-            H = H + 2.0 * ds * self.consistency * (Mm.T @ Mm)
-            f = f + 2.0 * ds * self.consistency * (Mm.T @ (c0[m] - lp[m]))
-        f += 2.0 * ds * (w.end_l * (c0[-1] - l_end) * self._M0[-1] + w.end_dl * c1[-1] * self._M1[-1])
+        H, f = self.objective_terms((l0, dl0, ddl0), l_end, l_prev)
         jerk = lim.dddl * ds
         u_lo = np.full(n, -lim.ddl)
         u_hi = np.full(n, lim.ddl)
