@@ -144,21 +144,6 @@ def test_optimum_matches_trust_constr_with_end_weights():
     np.testing.assert_allclose(np.concatenate([res.l, res.dl, res.ddl]), tc.x, atol=1e-4)
 
 
-def test_bounds_limits_and_initial_state_are_met():
-    lim = PathLimits(dl=1.0, ddl=1.5, dddl=6.0)
-    qp = CondensedJerkPathQP(51, DS, PathWeights(), lim)
-    lo, hi = np.full(51, -0.8), np.full(51, 0.8)
-    lo[10:20] = 0.2
-    hi[30:36] = -0.3
-    res = qp.solve((lo, hi), (0.1, 0.2, 0.3))
-    assert res.status_val == SOLVED
-    tol = 1e-7
-    assert np.all(res.l >= lo - tol) and np.all(res.l <= hi + tol)
-    assert np.all(np.abs(res.dl) <= lim.dl + tol) and np.all(np.abs(res.ddl) <= lim.ddl + tol)
-    assert np.all(np.abs(np.diff(res.ddl)) <= lim.dddl * DS + tol)
-    assert (res.l[0], res.dl[0], res.ddl[0]) == pytest.approx((0.1, 0.2, 0.3), abs=1e-12)
-
-
 def test_dynamic_w_l_matches_a_fresh_workspace():
     lo, hi = np.full(51, -1.0), np.full(51, 1.0)
     lo[20:26] = 0.4

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from scipy.linalg import qr
 from scipy.optimize import LinearConstraint, minimize
 
+from floorline.planning.condensed_jerk import CondensedJerkPathQP
 from floorline.planning.piecewise_jerk import (
     SOLVED,
     PathLimits,
@@ -111,23 +112,25 @@ def test_optimum_matches_dense_kkt_and_trust_constr(init):
     assert np.max(np.abs(tc.x - x)) < 1e-4
 
 
-def test_bounds_limits_and_continuity_are_met():
+@pytest.mark.parametrize("init", [(0.0, 0.0, 0.0), (0.1, 0.2, 0.3)])
+@pytest.mark.parametrize(("solver", "tol"), [(PiecewiseJerkPathQP, 1e-6), (CondensedJerkPathQP, 1e-7)])
+def test_bounds_limits_and_continuity_are_met(solver, tol, init):
+    """Both solvers of the same problem: OSQP on the sparse form, DAQP on the condensed one."""
     lim = PathLimits(dl=1.0, ddl=1.5, dddl=6.0)
-    qp = PiecewiseJerkPathQP(51, DS, PathWeights(), lim)
+    qp = solver(51, DS, PathWeights(), lim)
     lo, hi = np.full(51, -0.8), np.full(51, 0.8)
     lo[10:20] = 0.2
     hi[30:36] = -0.3
-    res = qp.solve((lo, hi), (0.0, 0.0, 0.0))
+    res = qp.solve((lo, hi), init)
     assert res.status_val == SOLVED
     l, dl, ddl = res.l, res.dl, res.ddl
-    tol = 1e-6
     assert np.all(l >= lo - tol) and np.all(l <= hi + tol)
     assert np.all(np.abs(dl) <= lim.dl + tol) and np.all(np.abs(ddl) <= lim.ddl + tol)
     assert np.all(np.abs(np.diff(ddl)) <= lim.dddl * DS + tol)
     assert np.allclose(dl[1:] - dl[:-1] - 0.5 * DS * (ddl[:-1] + ddl[1:]), 0.0, atol=tol)
     r = l[1:] - l[:-1] - DS * dl[:-1] - DS**2 / 3 * ddl[:-1] - DS**2 / 6 * ddl[1:]
     assert np.allclose(r, 0.0, atol=tol)
-    assert (l[0], dl[0], ddl[0]) == pytest.approx((0.0, 0.0, 0.0), abs=tol)
+    assert (l[0], dl[0], ddl[0]) == pytest.approx(init, abs=tol)
 
 
 def test_reused_workspace_matches_fresh_setup_and_dynamic_w_l():

@@ -61,6 +61,7 @@ from floorline.planning.piecewise_jerk import (
     PathLimits,
     PathWeights,
     QPResult,
+    checked_problem,
 )
 
 #: DAQP exit flags (https://darnstrom.github.io/daqp/parameters): 1 optimal, 2 optimal with soft
@@ -109,16 +110,9 @@ class CondensedJerkPathQP:
         max_iter: int = 1000,
         consistency: float = 0.0,
     ) -> None:
-        if n < 3:
-            raise PlanningInputError(f"need at least 3 stations, got {n}", field="n")
-        if not (ds > 0):
-            raise PlanningInputError(f"ds must be > 0, got {ds}", field="ds")
         self.n, self.ds = n, float(ds)
-        self.weights = weights or PathWeights()
-        self.limits = limits or PathLimits()
+        self.weights, self.limits = checked_problem(n, ds, weights, limits)
         w = self.weights
-        if min(w.l, w.dl, w.ddl, w.dddl) < 0 or w.l <= 0:
-            raise PlanningInputError(f"weights must be >= 0 and w_l > 0, got {w}", field="weights")
         if not (consistency >= 0 and np.isfinite(consistency)):
             raise PlanningInputError(f"consistency must be >= 0, got {consistency}", field="consistency")
         self.max_iter = int(max_iter)

@@ -224,6 +224,21 @@ def row_bounds(
     return lvec, uvec
 
 
+def checked_problem(
+    n: int, ds: float, weights: PathWeights | None, limits: PathLimits | None
+) -> tuple[PathWeights, PathLimits]:
+    """The weights and limits of a path QP of ``n`` stations ``ds`` m apart (defaults for None);
+    :class:`PlanningInputError` for fewer than 3 stations, ``ds`` ≤ 0, a negative weight or w_l ≤ 0."""
+    if n < 3:
+        raise PlanningInputError(f"need at least 3 stations, got {n}", field="n")
+    if not (ds > 0):
+        raise PlanningInputError(f"ds must be > 0, got {ds}", field="ds")
+    w = weights or PathWeights()
+    if min(w.l, w.dl, w.ddl, w.dddl) < 0 or w.l <= 0:
+        raise PlanningInputError(f"weights must be >= 0 and w_l > 0, got {w}", field="weights")
+    return w, limits or PathLimits()
+
+
 class PiecewiseJerkPathQP:
     """One OSQP workspace for paths of ``n`` stations spaced ``ds`` m, reused across cycles.
 
@@ -244,16 +259,9 @@ class PiecewiseJerkPathQP:
         length_scale: float | None = None,
         **osqp_settings: float,
     ) -> None:
-        if n < 3:
-            raise PlanningInputError(f"need at least 3 stations, got {n}", field="n")
-        if not (ds > 0):
-            raise PlanningInputError(f"ds must be > 0, got {ds}", field="ds")
         self.n, self.ds = n, float(ds)
-        self.weights = weights or PathWeights()
-        self.limits = limits or PathLimits()
+        self.weights, self.limits = checked_problem(n, ds, weights, limits)
         w = self.weights
-        if min(w.l, w.dl, w.ddl, w.dddl) < 0 or w.l <= 0:
-            raise PlanningInputError(f"weights must be >= 0 and w_l > 0, got {w}", field="weights")
         self.length_scale = length_scale or (float((w.dddl / w.l) ** (1.0 / 6.0)) if w.dddl > 0 else 1.0)
         L = self.length_scale
         self._d = np.concatenate([np.ones(n), np.full(n, 1.0 / L), np.full(n, 1.0 / L**2)])
