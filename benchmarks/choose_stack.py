@@ -79,6 +79,24 @@ SWEEPS = {
     # speed it gets more of them per metre (0.35 m/s set beforehand, not swept)
     "r20": (("top speed 0.5 m/s (round 19)", {}),
             ("camera top speed 0.35 m/s", {"camera": {"max_speed_mps": 0.35}})),
+    # round 21: round 20's exact path-QP solver (DAQP) lost the camera worlds but, for ``lidar`` and
+    # ``oracle``, won 0 and lost 1 over 64 pairs while cutting 1.1-1.8 ms from the median planning
+    # cycle; that grouping was read after the run, so the per-sensor choice is made here, on fresh
+    # seeds, for those two sensors alone (``--modes lidar,oracle``)
+    "r21": (("osqp (round 20)", {}),
+            ("daqp", {"perception": {"qp_solver": "daqp"}})),
+    # round 21: six of the camera's pole-kind collisions on round 20's train worlds (11856, 11870,
+    # 11872, 11877, 11880, 11881), rerun and read: in five no credible cell lay within 0.3 m of the
+    # pole when the robot touched its base; in one traced frame by frame (11877) the network saw
+    # the pole in 4 frames at 1.5-1.6 m (weights ~0.7) before it left the 80 degree view, and at
+    # 1.5 m a hit adds 0.4/1.5 x 0.7 = 0.19 of the 0.85 needed while the junction moves between 3-4
+    # cells. In the sixth the pole was mapped and the robot touched its base (0.23 m) beyond the 0.22 m pad. The
+    # network reads a pole's 3 cm base as floor, as its lidar labels do. Two candidates, values set
+    # beforehand: twice Eq. 6's K1 for the camera, and a pad as wide as the widest pole base in
+    # the train worlds' kinds (a pedestal's, 0.28 m)
+    "r21c": (("round 20", {}),
+             ("camera k_hit 0.8", {"camera": {"k_hit": 0.8}}),
+             ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
 }  # fmt: skip
 
 

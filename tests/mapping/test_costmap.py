@@ -555,3 +555,29 @@ def test_compiled_bilinear_equals_numpy_bit_for_bit_and_is_exact_on_a_plane(ny, 
         q = np.column_stack([rng.uniform(cx[0], cx[-1], 50), rng.uniform(cy[0], cy[-1], 50)])
         np.testing.assert_allclose(_bilinear(plane, origin, res, q, 0.0), 0.3 * q[:, 0] - 1.7 * q[:, 1] + 2.0,
                                    atol=1e-9)  # fmt: skip
+
+
+def test_a_sensor_may_set_its_hit_increment() -> None:
+    from floorline.mapping.errors import MappingInputError
+    from floorline.mapping.occupancy import OccupancyGrid
+    from floorline.perception.modes import make_perception
+    from floorline.perception.obstacle_points import FrameObstacles
+    from floorline.rig import RigConfig
+
+    base = CostmapConfig(robot_radius_m=0.2)
+    for mode in ("lidar", "oracle", "blind"):  # None keeps the grid's
+        assert make_perception(mode, RigConfig()).costmap_config(base).occupancy == base.occupancy
+    camera = make_perception("classic", RigConfig())
+    assert camera.k_hit == 0.8  # the camera segmenters' (round 21, train split)
+    occ = camera.costmap_config(base).occupancy
+    assert occ.k_hit == 0.8 and occ.k_miss == base.occupancy.k_miss
+    # the increment of Eq. 6 doubles: one frame at 1.6 m moves a cell by 0.8 / 1.6 = 0.5
+    grid = OccupancyGrid.from_bounds((0.0, 0.0, 4.0, 4.0), occ)
+    frame = FrameObstacles(np.array([0.5, 2.0]), np.array([[2.1, 2.0]]), np.array([True]), np.array([1.6]),
+                           np.array([0.0]), np.array([0]), 5.0)  # fmt: skip
+    grid.update(frame)
+    r, c = grid.cell_of(np.array([[2.1, 2.0]]))
+    assert grid.logodds[r[0], c[0]] == pytest.approx(0.5)
+    camera.k_hit = -1.0
+    with pytest.raises(MappingInputError, match="k_hit"):
+        camera.costmap_config(base)

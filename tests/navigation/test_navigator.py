@@ -171,3 +171,42 @@ def test_each_sensor_sets_its_replanner_tier_and_a_callers_replanner_wins() -> N
     given = StackConfig(replanner=CostmapPlannerConfig(route_margin_cells=1.0))
     runner = EpisodeRunner(world, rig, camera, config=EpisodeConfig(stack=given))
     assert runner.stack.replanner_config.route_margin_cells == 1.0
+
+
+def test_a_sensor_may_set_its_path_qp_solver_and_a_callers_planner_wins() -> None:
+    """``Perception.qp_solver`` reaches the stack's local planner through the episode runner; None
+    keeps the planner the stack derives from the rig, the buffer and the sensor's lethal margin."""
+    from dataclasses import replace
+
+    from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
+    from floorline.navigation.stack import StackConfig, default_planner_config
+    from floorline.perception.modes import make_perception
+    from floorline.planning.errors import PlanningInputError
+    from floorline.planning.local_planner import LocalPlannerConfig
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    rig = RigConfig()
+    world = generate_world("office", 5, "train")
+    camera = make_perception("classic", rig)
+    runner = EpisodeRunner(world, rig, camera)
+    derived = default_planner_config(
+        runner.stack.config, rig.robot.radius_m, runner.stack.costmap.config.lethal_margin_m
+    )
+    assert runner.stack.planner_config == derived
+    assert (
+        derived.qp_solver == "osqp"
+        and derived.margin == camera.costmap_config(runner.stack.costmap.config).lethal_margin_m
+    )
+    camera.qp_solver = "daqp"
+    runner = EpisodeRunner(world, rig, camera)
+    assert runner.stack.planner_config == replace(derived, qp_solver="daqp")
+    # the planner that plans is built from it
+    runner.stack.step(None, np.asarray(world.start, float), 0.0)
+    assert runner.stack.planner.config.qp_solver == "daqp"
+    given = StackConfig(planner=LocalPlannerConfig(buffer=0.05))
+    runner = EpisodeRunner(world, rig, camera, config=EpisodeConfig(stack=given))
+    assert runner.stack.planner_config.qp_solver == "osqp" and runner.stack.planner_config.buffer == 0.05
+    camera.qp_solver = "cvxpy"
+    with pytest.raises(PlanningInputError, match="qp_solver"):
+        camera.planner_config(LocalPlannerConfig())

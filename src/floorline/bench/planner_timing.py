@@ -304,16 +304,22 @@ def occupancy_frame_ms(runs: int = 200, columns: int = 640, seed: int = 0) -> di
 
 
 def run_field_benchmark(worlds: int = 4, seed: int = 0, split: str = "test", max_time_s: float = 60.0,
-                        progress: bool = False) -> dict[str, Any]:  # fmt: skip
+                        progress: bool = False, qp_solver: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Lidar episodes in ``worlds`` generated ``field`` worlds; per planning cycle of the stack:
-    costmap update, replan (cost-aware A* when one runs), local plan (DP + bounds + QP), total."""
+    costmap update, replan (cost-aware A* when one runs), local plan (DP + bounds + QP), total.
+    ``qp_solver`` replaces the lidar sensor's own path-QP solver (``Perception.qp_solver``)."""
     from tqdm import tqdm
 
     from floorline.navigation.episode import run_world
+    from floorline.perception.modes import make_perception
     from floorline.rig import RigConfig
     from floorline.worlds.generator import generate_world
 
     rig = RigConfig()
+    lidar = make_perception("lidar", rig)
+    if qp_solver is not None:
+        lidar.qp_solver = qp_solver
+    solver = lidar.planner_config(LocalPlannerConfig()).qp_solver  # validated here
     rows = []
     cyc: dict[str, list[float]] = {
         k: [] for k in ("costmap", "replan", "local_plan", "rough_path", "bounds", "qp", "total")
@@ -322,7 +328,7 @@ def run_field_benchmark(worlds: int = 4, seed: int = 0, split: str = "test", max
     iters: list[int] = []
     for i in tqdm(range(worlds), desc="field worlds", disable=not progress):
         world = generate_world("field", seed + i, split)
-        res = run_world(world, rig, "lidar", max_time_s=max_time_s, seed=seed + i)
+        res = run_world(world, rig, "lidar", max_time_s=max_time_s, seed=seed + i, perception=lidar)
         for c in res.cycles:
             cyc["costmap"].append(c.costmap_ms)
             cyc["replan"].append(c.replan_ms)
@@ -341,7 +347,7 @@ def run_field_benchmark(worlds: int = 4, seed: int = 0, split: str = "test", max
     total = cyc["total"]
     return {
         "scene": "field",
-        "qp_solver": LocalPlannerConfig().qp_solver,
+        "qp_solver": solver,
         "worlds": worlds,
         "split": split,
         "seed": seed,

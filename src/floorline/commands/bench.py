@@ -32,15 +32,21 @@ def bench() -> None:
 )
 @click.option("--split", type=click.Choice(["train", "test"]), default="test", show_default=True,
               help="Split of the field worlds (--scene field).")  # fmt: skip
+@click.option("--qp-solver", type=click.Choice(["osqp", "daqp"]), default=None,
+              help="Path-QP solver of the field episodes (--scene field); default: the lidar's own.")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, as_json: bool) -> None:
+def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, qp_solver: str | None,
+            as_json: bool) -> None:  # fmt: skip
     """Per-stage planner times at a 10 m horizon, Δs = 0.2 m, beside a cold Apollo-style OSQP solve;
     with ``--scene field``, the whole stack's planning cycle in obstacle fields (lidar)."""
     if scene == "field":
         from floorline.bench.planner_timing import field_markdown, run_field_benchmark
 
-        result = run_field_benchmark(worlds=worlds, seed=seed, split=split, progress=not as_json)
+        result = run_field_benchmark(worlds=worlds, seed=seed, split=split, progress=not as_json,
+                                     qp_solver=qp_solver)  # fmt: skip
         cmd = f"floorline bench planner --scene field --worlds {worlds} --seed {seed} --split {split}"
+        if qp_solver is not None:
+            cmd += f" --qp-solver {qp_solver}"
         click.echo(dumps(result) if as_json else field_markdown(result, cmd))
         return
     from floorline.bench.planner_timing import markdown_section, run_planner_benchmark

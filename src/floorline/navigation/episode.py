@@ -37,7 +37,7 @@ from floorline.mapping.costmap import CostmapConfig
 from floorline.mapping.occupancy import OccupancyGrid
 from floorline.mapping.prior_map import PriorMap
 from floorline.navigation.metrics import shortest_path_length, spl
-from floorline.navigation.stack import Event, NavigationStack, StackConfig, StepInfo
+from floorline.navigation.stack import Event, NavigationStack, StackConfig, StepInfo, default_planner_config
 from floorline.perception.modes import Observation, Perception, make_perception
 from floorline.planning.costmap_planner import CostmapPlannerConfig
 from floorline.planning.local_planner import LocalPlan
@@ -274,6 +274,15 @@ class EpisodeRunner:
             stack_cfg = replace(stack_cfg, controller=perception.controller_config(LQRConfig()))
         if stack_cfg.replanner is None:  # and the replanner's first tier
             stack_cfg = replace(stack_cfg, replanner=perception.replanner_config(CostmapPlannerConfig()))
+        if stack_cfg.planner is None:  # and the local planner's QP solver
+            cm = (
+                stack_cfg.costmap
+                if stack_cfg.costmap is not None
+                else CostmapConfig(robot_radius_m=rig.robot.radius_m)
+            )
+            margin = cm.lethal_margin_m
+            base_lp = default_planner_config(stack_cfg, rig.robot.radius_m, margin)
+            stack_cfg = replace(stack_cfg, planner=perception.planner_config(base_lp))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------

@@ -126,6 +126,13 @@ class StackConfig:
             )
 
 
+def default_planner_config(cfg: StackConfig, radius_m: float, lethal_margin_m: float) -> LocalPlannerConfig:
+    """The local planner's settings the stack derives when ``cfg.planner`` is None: the robot's
+    radius (m), the preferred buffer beyond it (m) and the costmap's lethal margin (m), to which the
+    lateral bounds narrow in gaps."""
+    return LocalPlannerConfig(radius=radius_m, buffer=cfg.preferred_buffer_m, margin=lethal_margin_m)
+
+
 @dataclass(frozen=True)
 class Command:
     """A velocity command in ``base_link``: forward ``v`` (m/s), yaw rate ``w`` (rad/s)."""
@@ -187,9 +194,7 @@ class NavigationStack:
         cm_cfg = cfg.costmap if cfg.costmap is not None else CostmapConfig(robot_radius_m=radius)
         self.costmap = LayeredCostmap(prior, cm_cfg, start_xy=start[:2])
         self.replanner_config = cfg.replanner if cfg.replanner is not None else CostmapPlannerConfig()
-        self.planner_config = cfg.planner or LocalPlannerConfig(
-            radius=radius, buffer=cfg.preferred_buffer_m, margin=cm_cfg.lethal_margin_m
-        )
+        self.planner_config = cfg.planner or default_planner_config(cfg, radius, cm_cfg.lethal_margin_m)
         # The paper's first reference: A* on the 1 m prior grid, mean filter, spline.
         self.grid = prior.planning_grid(resolution=1.0, inflate_m=radius)
         try:

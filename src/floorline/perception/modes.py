@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from floorline.control.lqr import LQRConfig
     from floorline.mapping.costmap import CostmapConfig
     from floorline.planning.costmap_planner import CostmapPlannerConfig
+    from floorline.planning.local_planner import LocalPlannerConfig
 
 MODES = ("model", "classic", "oracle", "lidar", "blind")
 
@@ -118,6 +119,12 @@ class Perception(abc.ABC):
     #: hit 11 objects against 15 but timed out more, 16 against 17 arrivals
     #: (``benchmarks/choose_stack.py --sweep r20``, BENCHMARKS.md round 20).
     max_speed_mps: float | None = None
+    #: K1 of the paper's Eq. 6 for this sensor (log-odds · m, ``OccupancyConfig.k_hit``): an obstacle
+    #: end cell gains ``k_hit / dis`` per frame; None keeps the grid's (0.4).
+    k_hit: float | None = None
+    #: The local planner's path-QP solver for this sensor (``LocalPlannerConfig.qp_solver``: ``osqp``
+    #: or ``daqp``); None keeps the planner's default (``osqp``).
+    qp_solver: str | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -144,7 +151,9 @@ class Perception(abc.ABC):
             "thin_isolation_m",
             "lethal_margin_m",
         )
-        given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+        given: dict[str, Any] = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
+        if self.k_hit is not None:
+            given["occupancy"] = replace(base.occupancy, k_hit=float(self.k_hit))
         return replace(base, **given) if given else base
 
     def replanner_config(self, base: CostmapPlannerConfig) -> CostmapPlannerConfig:
@@ -152,6 +161,12 @@ class Perception(abc.ABC):
         if self.route_margin_cells is None:
             return base
         return replace(base, route_margin_cells=self.route_margin_cells)
+
+    def planner_config(self, base: LocalPlannerConfig) -> LocalPlannerConfig:
+        """The local planner's settings with this sensor's path-QP solver, where set."""
+        if self.qp_solver is None:
+            return base
+        return replace(base, qp_solver=self.qp_solver)
 
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
@@ -238,6 +253,16 @@ class SegmenterPerception(Perception):
     #: 10600–10623): floor 0.5 reached 12/24 with 12 collisions, round 10's weighting (floor 0) 9/24
     #: with 14, no weighting 11/24 with 13.
     confidence_floor = 0.5
+    #: Twice the grid's K1 (Eq. 6): a pole seen for a few frames at 1.5–2 m becomes credible before
+    #: it leaves the 80° view. Read on round 20's train-split collisions (five of six pole kinds had
+    #: no credible cell within 0.3 m of the pole when the robot touched its base; in the one traced
+    #: frame by frame the network saw the pole in 4 frames at 1.5–1.6 m, each adding
+    #: 0.4/1.5 × 0.7 ≈ 0.19 of the 0.85 needed, spread over 3–4 cells). Chosen on 24 train-split
+    #: worlds (benchmarks/choose_stack.py ``--sweep r21c``, seeds 11940–11963, rule written first):
+    #: 13/24 with 8 collisions against 11/24 with 12 for 0.4 (won 3, lost 1: a false obstacle);
+    #: padding poles to 0.28 m instead won 2 and lost 4. The ``classic`` segmenter takes the same
+    #: setting without a sweep.
+    k_hit = 0.8
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
