@@ -264,7 +264,8 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     assert make_perception("oracle", RigConfig()).costmap_config(base) == replace(base, lethal_margin_m=0.05)
     # the camera (chosen on train-split worlds, rounds 9 and 13): base denoise, a lone cell kept from
     # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), the lidar's padding, and a
-    # cell thin with up to 4 credible cells in its square (a pole's jittering junctions)
+    # cell thin with up to 4 credible cells in its square (a pole's jittering junctions), and twice
+    # Eq. 6's K1 (round 21: a pole seen for a few frames becomes credible)
     camera = make_perception("classic", RigConfig())
     assert camera.costmap_config(base) == replace(
         base,
@@ -273,6 +274,7 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
         thin_wall_m=0.10,
         thin_window_m=0.65,
         thin_max_cells=4,
+        occupancy=replace(base.occupancy, k_hit=0.8),
     )
     camera.thin_pad_m = None  # None keeps the base costmap's value
     assert camera.costmap_config(base).thin_pad_m == base.thin_pad_m
