@@ -267,21 +267,16 @@ class EpisodeRunner:
         )
         # Each sensor configures its obstacle layer (Nav2: per observation source), unless the caller
         # gave a costmap configuration of its own, which then wins.
-        if stack_cfg.costmap is None:
-            base_cm = CostmapConfig(robot_radius_m=rig.robot.radius_m)
-            stack_cfg = replace(stack_cfg, costmap=perception.costmap_config(base_cm))
+        cm_cfg = stack_cfg.costmap
+        if cm_cfg is None:
+            cm_cfg = perception.costmap_config(CostmapConfig(robot_radius_m=rig.robot.radius_m))
+            stack_cfg = replace(stack_cfg, costmap=cm_cfg)
         if stack_cfg.controller is None:  # likewise the controller's speed policy
             stack_cfg = replace(stack_cfg, controller=perception.controller_config(LQRConfig()))
         if stack_cfg.replanner is None:  # and the replanner's first tier
             stack_cfg = replace(stack_cfg, replanner=perception.replanner_config(CostmapPlannerConfig()))
         if stack_cfg.planner is None:  # and the local planner's QP solver
-            cm = (
-                stack_cfg.costmap
-                if stack_cfg.costmap is not None
-                else CostmapConfig(robot_radius_m=rig.robot.radius_m)
-            )
-            margin = cm.lethal_margin_m
-            base_lp = default_planner_config(stack_cfg, rig.robot.radius_m, margin)
+            base_lp = default_planner_config(stack_cfg, rig.robot.radius_m, cm_cfg.lethal_margin_m)
             stack_cfg = replace(stack_cfg, planner=perception.planner_config(base_lp))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 

@@ -87,7 +87,9 @@ class StackConfig:
         costmap, progress, recovery: the layers' settings.
         replanner: the cost-aware replanner's settings (None: ``CostmapPlannerConfig()``; the
             episode runner fills in the sensor's, ``Perception.replanner_config``).
-        planner: the local planner's settings (None: derived from the rig and the buffer).
+        planner: the local planner's settings (None: ``default_planner_config``, from the rig, the
+            buffer and the costmap's lethal margin; the episode runner fills in the sensor's path-QP
+            solver, ``Perception.planner_config``).
         controller: the path tracker's settings and speed policy (None: ``LQRConfig()``; the episode
             runner fills in the sensor's, ``Perception.controller_config``).
     """
