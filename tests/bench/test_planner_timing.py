@@ -43,3 +43,12 @@ def test_the_field_bench_drives_the_lidar_with_the_solver_it_names(monkeypatch) 
 def test_the_field_bench_refuses_an_unknown_solver() -> None:
     res = CliRunner().invoke(cli, ["bench", "planner", "--scene", "field", "--qp-solver", "cvxpy"])
     assert res.exit_code == 2 and "--qp-solver" in res.output
+
+
+def test_the_cli_offers_exactly_the_planners_solvers() -> None:
+    """The CLI lists the solvers itself (it does not import the planner at start-up); keep them equal."""
+    from floorline.commands.bench import planner
+    from floorline.planning.local_planner import QP_SOLVERS
+
+    option = next(p for p in planner.params if p.name == "qp_solver")
+    assert tuple(option.type.choices) == QP_SOLVERS
