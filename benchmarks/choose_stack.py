@@ -97,6 +97,16 @@ SWEEPS = {
     "r21c": (("round 20", {}),
              ("camera k_hit 0.8", {"camera": {"k_hit": 0.8}}),
              ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
+    # round 22: make demo's robot hit a rock 1.6 s after a clearing recovery forgot 919 cells beyond
+    # 1 m (test world: read, chosen on nothing). A first clear that keeps cells confirmed over
+    # several frames (log-odds >= 2.5, the denoise layer's "strong" level, p = 0.92), while a later
+    # clear in the same streak forgets them too; and, since K1 = 0.8 maps more poles, round 21's
+    # 0.28 m pole-base pad once more. Rule set beforehand: a variant is adopted for a sensor when it
+    # wins more worlds than it loses there with no more collisions; of two camera variants that
+    # both pass, the one with more net wins (the pair together is not measured)
+    "r22": (("round 21", {}),
+            ("first clear keeps log-odds >= 2.5", {"recovery": {"clear_keep_logodds": 2.5}}),
+            ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
 }  # fmt: skip
 
 
@@ -134,6 +144,10 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
         for name, value in spec.get("camera_modes", {}).items():
             setattr(perception, name, value)
     stack = StackConfig(**spec.get("stack", {}))
+    if spec.get("recovery"):
+        from floorline.navigation.behaviors import RecoveryConfig
+
+        stack = replace(stack, recovery=RecoveryConfig(**spec["recovery"]))
     if spec.get("replanner"):
         from floorline.planning.costmap_planner import CostmapPlannerConfig
 

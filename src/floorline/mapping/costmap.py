@@ -615,15 +615,19 @@ class LayeredCostmap:
         return int(d.size)
 
     # --- recovery ---------------------------------------------------------------------------------
-    def clear_beyond(self, robot_xy: ArrayLike, keep_radius_m: float) -> int:
+    def clear_beyond(self, robot_xy: ArrayLike, keep_radius_m: float, keep_logodds: float = math.inf) -> int:
         """Reset the obstacle layer farther than ``keep_radius_m`` from the robot (Nav2's
-        ClearCostmapExceptRegion); returns the number of credible cells forgotten."""
+        ClearCostmapExceptRegion), except cells whose log-odds has reached ``keep_logodds``
+        (confirmed over many frames; inf: none is kept); returns the number of credible cells
+        forgotten."""
         robot_xy = np.asarray(robot_xy, dtype=float).reshape(2)
         n = self.window_cells
         x0, y0 = self.window_origin
         xs = x0 + (np.arange(n) + 0.5) * self.resolution
         ys = y0 + (np.arange(n) + 0.5) * self.resolution
         far = np.hypot(xs[None, :] - robot_xy[0], ys[:, None] - robot_xy[1]) > keep_radius_m
+        if math.isfinite(keep_logodds):
+            far &= self.obstacles.logodds < keep_logodds
         forgotten = int((self._credible & far).sum())
         self.obstacles.logodds[far] = 0.0
         self.obstacles.observed[far] = False

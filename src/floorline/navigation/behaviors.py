@@ -9,7 +9,9 @@ stuck. Time spent in a recovery does not count against it (the checker is reset 
 bounded number of retries), in this order, each followed by a global replan:
 
 1. ``clear``: forget the obstacle layer beyond ``clear_keep_radius_m`` of the robot (false obstacles
-   far away go; what is next to the robot stays, so nothing it is about to hit is forgotten);
+   far away go; what is next to the robot stays, so nothing it is about to hit is forgotten); the
+   first clear of a streak may also keep cells confirmed over several frames
+   (``clear_keep_logodds``), and a later one forgets them too;
 2. ``spin``: turn in place by ``spin_rad`` to look again (the camera sees only ~80°);
 3. ``backup``: drive straight back ``backup_m`` at ``backup_speed_mps`` when the costmap behind is free;
 4. ``wait``: stand still ``wait_s`` (a person or a door may move);
@@ -78,6 +80,10 @@ class RecoveryConfig:
 
     Attributes:
         clear_keep_radius_m: ``clear`` keeps the obstacle layer within this of the robot (m).
+        clear_keep_logodds: the first ``clear`` of a streak also keeps cells whose log-odds has
+            reached this (confirmed over several frames: a real object seen from near, not a
+            passing misread); a later ``clear`` in the same streak forgets them too (inf: every
+            ``clear`` forgets all beyond ``clear_keep_radius_m``).
         spin_rad: ``spin`` turns by this (rad); a full turn, since the camera sees ~80°.
         spin_rate_rps: turn rate (rad/s).
         backup_m: ``backup`` distance (m), issue 10's 0.3 m.
@@ -92,6 +98,7 @@ class RecoveryConfig:
     """
 
     clear_keep_radius_m: float = 1.0
+    clear_keep_logodds: float = math.inf
     spin_rad: float = 2.0 * math.pi
     spin_rate_rps: float = 1.0
     backup_m: float = 0.3
@@ -103,6 +110,10 @@ class RecoveryConfig:
     unpad_m: float = 2.0
 
     def __post_init__(self) -> None:
+        if math.isnan(self.clear_keep_logodds):
+            raise NavigationInputError(
+                "must be a number or inf, got nan", field="recovery.clear_keep_logodds"
+            )
         if not (math.isfinite(self.unpad_m) and self.unpad_m >= 0):
             raise NavigationInputError(
                 f"must be a finite number >= 0, got {self.unpad_m!r}", field="recovery.unpad_m"
@@ -185,6 +196,12 @@ class RecoverySequence:
     @property
     def exhausted(self) -> bool:
         return self.retries >= self.config.max_retries
+
+    @property
+    def passes(self) -> int:
+        """Whole passes through the sequence before the step last returned, in this streak (0 for
+        the first ``clear`` since the retry count was last reset)."""
+        return max(self._next - 1, 0) // len(RECOVERY_ORDER)
 
     def next_step(self) -> str:
         """The name of the next recovery (``clear``, ``spin``, ``backup``, ``wait``), counting a retry."""

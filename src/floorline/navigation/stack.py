@@ -393,8 +393,12 @@ class NavigationStack:
             self._event(t, "recovery", cause, "backup skipped: the costmap behind is not free")
             name = self.recovery.next_step()  # wait instead
         if name == "clear":
-            forgotten = self.costmap.clear_beyond(pose[:2], self.config.recovery.clear_keep_radius_m)
-            self._event(t, "recovery", cause, f"clear: {forgotten} credible cells forgotten")
+            rc = self.config.recovery
+            # the first clear of a streak keeps confirmed cells; a later one forgets them too
+            keep = rc.clear_keep_logodds if self.recovery.passes == 0 else math.inf
+            forgotten = self.costmap.clear_beyond(pose[:2], rc.clear_keep_radius_m, keep_logodds=keep)
+            kept = f", cells at log-odds >= {keep:g} kept" if math.isfinite(keep) else ""
+            self._event(t, "recovery", cause, f"clear: {forgotten} credible cells forgotten{kept}")
             self._end_recovery(pose, t)
             return
         self._behavior = self.recovery.make(name)
