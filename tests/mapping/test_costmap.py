@@ -583,3 +583,28 @@ def test_a_sensor_may_set_its_hit_increment() -> None:
     camera.k_hit = -1.0
     with pytest.raises(MappingInputError, match="k_hit"):
         camera.costmap_config(base)
+
+
+def test_clear_beyond_may_keep_confirmed_cells() -> None:
+    cm = room_costmap()
+    cam = np.array([2.0, 3.0])
+    strong = [[4.0, 3.0], [4.0, 3.03], [4.0, 3.06]]
+    weak = [[4.0, 4.5], [4.0, 4.53], [4.0, 4.56]]
+    for _ in range(20):  # 20 sightings at ~2 m: K1/2 m each, well past log-odds 2.5 (clamped at 3.5)
+        cm.update(hits(cam, strong), cam)
+    for _ in range(6):  # 6 sightings at ~2.9 m: credible (> 0.85), below 2.5
+        cm.update(hits(cam, weak), cam)
+    lo = cm.obstacles.logodds
+    rs, cs = cm.obstacles.cell_of(strong)
+    rw, cw = cm.obstacles.cell_of(weak)
+    assert np.all(lo[rs, cs] >= 2.5) and np.all((lo[rw, cw] > 0.85) & (lo[rw, cw] < 2.5))
+    pts = cm.credible_points()
+    n_weak = int(
+        np.sum(np.hypot(*(pts[:, None, :] - np.asarray(weak)[None]).transpose(2, 0, 1)).min(1) < 0.08)
+    )
+    forgotten = cm.clear_beyond(cam, 1.0, keep_logodds=2.5)
+    assert forgotten == n_weak > 0
+    assert cm.obstacle_clearance([[4.0, 3.0]])[0] < 0.05  # confirmed: kept
+    assert cm.obstacle_clearance([[4.0, 4.53]])[0] > 0.5  # weak: forgotten
+    assert cm.clear_beyond(cam, 1.0) > 0  # without the keep level the confirmed cells go too
+    assert cm.obstacle_clearance([[4.0, 3.0]])[0] > 1.0

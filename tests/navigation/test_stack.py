@@ -122,6 +122,61 @@ def test_clear_forgets_a_transient_false_wall_and_the_robot_arrives() -> None:
     assert any(k == "replan" for k, _ in kinds)
 
 
+class ScriptedPerception(Perception):
+    """Obstacle rays to scripted points (nothing is there): ``segments`` lists (t0, t1, points), each
+    seen in every frame whose time lies in [t0, t1) (s)."""
+
+    name = "scripted"
+
+    def __init__(self, rig, segments, dt: float = 0.1):
+        super().__init__(rig)
+        self.segments, self.dt, self.t = segments, dt, 0.0
+
+    def observe(self, source, pose):
+        self.t += self.dt
+        pts = [np.asarray(p, float) for t0, t1, p in self.segments if t0 <= self.t < t1]
+        if not pts:
+            return Observation(None)
+        pts = np.vstack(pts)
+        cam = np.asarray(pose[:2], dtype=float)
+        d = np.hypot(*(pts - cam).T)
+        rays = FrameObstacles(cam, pts, np.ones(len(d), bool), d, np.zeros(len(d)), np.arange(len(d)), 8.0)
+        return Observation(rays)
+
+
+@pytest.mark.parametrize("keep", [math.inf, 2.5])
+def test_the_first_clear_may_keep_confirmed_cells(keep: float) -> None:
+    # A post off the route, seen for the first 3 s (its cells saturate), then a false wall across
+    # the room seen for 0.8 s (credible after 0.4 s, far from confirmed): the first clear forgets the wall,
+    # and, with the keep level, only the wall.
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+    post = np.column_stack([np.full(5, 1.0), np.linspace(0.45, 0.6, 5)])
+    wall = np.column_stack([np.full(121, 4.0), np.linspace(0.1, 3.9, 121)])
+    perception = ScriptedPerception(RIG, [(0.0, 3.0, post), (3.0, 3.8, wall)])
+    rec = RecoveryConfig(clear_keep_logodds=keep)
+    res = run(w, perception, FakeSim(w, RIG), max_time_s=60.0, stack=StackConfig(recovery=rec))
+    assert res.success, res.summary()
+    clears = [e.detail for e in res.events if e.kind == "recovery" and e.detail.startswith("clear")]
+    assert clears and ("kept" in clears[0]) == math.isfinite(keep)
+    left = res.occupancy.cell_centers(*np.nonzero(res.occupancy.credible_mask()))
+    near_post = (
+        np.hypot(*(left[:, None, :] - post[None]).transpose(2, 0, 1)).min(1) < 0.1 if len(left) else []
+    )
+    assert (np.sum(near_post) > 0) == math.isfinite(keep)  # the post stays only with the keep level
+    assert not np.any(np.abs(left[:, 0] - 4.0) < 0.1) if len(left) else True  # the wall is gone
+
+
+def test_a_later_clear_in_the_same_streak_forgets_confirmed_cells_too() -> None:
+    from floorline.navigation.behaviors import RecoverySequence
+
+    seq = RecoverySequence(RecoveryConfig(max_retries=9))
+    names = []
+    for _ in range(9):
+        names.append((seq.next_step(), seq.passes))
+    assert names[0] == ("clear", 0) and names[4] == ("clear", 1) and names[8] == ("clear", 2)
+    assert all(p == 0 for _, p in names[:4])
+
+
 def test_the_stack_never_imports_the_simulator() -> None:
     code = (
         "import sys, floorline.navigation.stack, floorline.navigation.behaviors, floorline.mapping.costmap; "
@@ -367,3 +422,9 @@ def test_a_robot_roughly_facing_the_path_sets_off_at_once() -> None:
 def test_stack_config_refuses_a_bad_rotation_shim(kw: dict) -> None:
     with pytest.raises(InputError, match="rotate_"):
         StackConfig(**kw)
+
+
+def test_recovery_config_refuses_a_nan_keep_level() -> None:
+    with pytest.raises(InputError, match="clear_keep_logodds"):
+        RecoveryConfig(clear_keep_logodds=math.nan)
+    assert RecoveryConfig(clear_keep_logodds=math.inf).clear_keep_logodds == math.inf
