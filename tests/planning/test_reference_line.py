@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
 from floorline.planning.errors import PlanningInputError
 from floorline.planning.reference_line import ReferenceLine
@@ -72,23 +70,3 @@ def test_duplicate_waypoints_are_dropped():
 def test_bad_waypoints_raise(xy):
     with pytest.raises(PlanningInputError):
         ReferenceLine.from_waypoints(xy)
-
-
-@settings(max_examples=60, deadline=None)
-@given(
-    st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=2, max_size=25),
-    st.lists(st.floats(-5.0, 60.0), min_size=1, max_size=80),
-)
-def test_compiled_evaluate_equals_numpy_bit_for_bit(pts, s):
-    xy = np.asarray(pts, dtype=float)
-    assume(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-6) >= 1)
-    line = ReferenceLine.from_waypoints(xy)
-    # the table's own stations (np.interp's exact-knot branch), both ends, beyond them, and nan
-    ss = np.concatenate(
-        [s, line.table_s[:: max(1, len(line.table_s) // 20)], [0.0, line.length, -1.0, np.nan]]
-    )
-    for fast, ref in zip(line.evaluate(ss), line._evaluate_numpy(ss)):
-        assert fast.shape == ref.shape
-        np.testing.assert_array_equal(fast, ref)  # nan where nan, every other bit equal
-    for v in (float(s[0]), line.length + 1.0):
-        assert line.evaluate(v) == tuple(line._evaluate_numpy(v))

@@ -21,7 +21,6 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
-from floorline.compiled import lazy_kernel
 from floorline.planning.errors import PlanningInputError
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
@@ -160,25 +159,7 @@ class ReferenceLine:
 
     # -- evaluation -----------------------------------------------------------------------------
     def evaluate(self, s: np.ndarray | float) -> tuple[np.ndarray, ...]:
-        """(x, y, theta, kappa, dkappa) at arc length ``s``; straight extension beyond the ends.
-
-        A planning cycle asks this some six times, mostly for the 51 stations of the horizon or for
-        one point; numpy's forty-odd array passes cost 60-130 µs a call whatever the size, the
-        compiled kernel a few µs. It does numpy's float64 operations in numpy's order (``np.interp``'s
-        included), so the two agree bit for bit (tested) and no episode depends on which one ran.
-        """
-        kernel = _evaluate_kernel()
-        if kernel is None:  # pragma: no cover - numba is a dependency
-            return self._evaluate_numpy(s)
-        s_arr = np.asarray(s, dtype=float)
-        out = kernel(np.ascontiguousarray(s_arr.reshape(-1)), self.table_s, self.table_t, self.knots,
-                     self.coef, float(self.length))  # fmt: skip
-        if s_arr.ndim == 0:
-            return tuple(o[0] for o in out)
-        return tuple(o.reshape(s_arr.shape) for o in out)
-
-    def _evaluate_numpy(self, s: np.ndarray | float) -> tuple[np.ndarray, ...]:
-        """:meth:`evaluate` in numpy (the reference the compiled kernel is tested against)."""
+        """(x, y, theta, kappa, dkappa) at arc length ``s``; straight extension beyond the ends."""
         s_arr = np.asarray(s, dtype=float)
         sc = np.clip(s_arr, 0.0, self.length)
         x, y, th, k, dk = self._geometry_t(self.t_of_s(sc))
@@ -200,84 +181,3 @@ class ReferenceLine:
     def xy(self) -> np.ndarray:
         """The samples as an (N, 2) array [m]."""
         return np.column_stack([self.x, self.y])
-
-
-def _build_evaluate(numba):  # type: ignore[no-untyped-def]
-    @numba.njit(cache=True, nogil=True)
-    def evaluate(s, table_s, table_t, knots, coef, length):  # type: ignore[no-untyped-def]
-        n = s.shape[0]
-        xs, ys, ths, ks, dks = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-        nt, m = table_s.shape[0], knots.shape[0]
-        for q in range(n):
-            sq = s[q]
-            # np.clip(s, 0, length)
-            sc = sq
-            if sc < 0.0:
-                sc = 0.0
-            if sc > length:
-                sc = length
-            # np.interp(sc, table_s, table_t): the interval j with table_s[j] <= sc < table_s[j + 1]
-            if np.isnan(sc):
-                t = sc
-            elif sc < table_s[0]:
-                t = table_t[0]
-            elif sc > table_s[nt - 1]:
-                t = table_t[nt - 1]
-            else:
-                j = np.searchsorted(table_s, sc, side="right") - 1
-                if j >= nt - 1:
-                    t = table_t[nt - 1]
-                elif table_s[j] == sc:
-                    t = table_t[j]
-                else:
-                    slope = (table_t[j + 1] - table_t[j]) / (table_s[j + 1] - table_s[j])
-                    t = slope * (sc - table_s[j]) + table_t[j]
-                    if np.isnan(t):
-                        t = slope * (sc - table_s[j + 1]) + table_t[j + 1]
-                        if np.isnan(t) and table_t[j] == table_t[j + 1]:
-                            t = table_t[j]
-            # derivatives_t: Horner on the interval's cubic
-            tc = t
-            if tc < knots[0]:
-                tc = knots[0]
-            if tc > knots[m - 1]:
-                tc = knots[m - 1]
-            i = np.searchsorted(knots, tc, side="right") - 1
-            if i < 0:
-                i = 0
-            if i > m - 2:
-                i = m - 2
-            h = tc - knots[i]
-            ax, bx, cx, d0x = coef[0, 0, i], coef[0, 1, i], coef[0, 2, i], coef[0, 3, i]
-            ay, by, cy, d0y = coef[1, 0, i], coef[1, 1, i], coef[1, 2, i], coef[1, 3, i]
-            x = ((ax * h + bx) * h + cx) * h + d0x
-            y = ((ay * h + by) * h + cy) * h + d0y
-            dx = (3.0 * ax * h + 2.0 * bx) * h + cx
-            dy = (3.0 * ay * h + 2.0 * by) * h + cy
-            ddx = 6.0 * ax * h + 2.0 * bx
-            ddy = 6.0 * ay * h + 2.0 * by
-            d3x = 6.0 * ax
-            d3y = 6.0 * ay
-            # _geometry_t
-            d = dx * dx + dy * dy
-            num = dx * ddy - dy * ddx
-            kappa = num / d**1.5
-            dnum = dx * d3y - dy * d3x
-            dd = 2.0 * (dx * ddx + dy * ddy)
-            dkappa = (dnum / d**1.5 - 1.5 * num * dd / d**2.5) / np.sqrt(d)
-            th = np.arctan2(dy, dx)
-            # straight extension beyond the ends
-            over = sq - sc
-            if over != 0.0:
-                x = x + over * np.cos(th)
-                y = y + over * np.sin(th)
-                kappa = 0.0
-                dkappa = 0.0
-            xs[q], ys[q], ths[q], ks[q], dks[q] = x, y, th, kappa, dkappa
-        return xs, ys, ths, ks, dks
-
-    return evaluate
-
-
-#: the compiled :meth:`ReferenceLine.evaluate` (``floorline.compiled``)
-_evaluate_kernel = lazy_kernel(_build_evaluate)
