@@ -104,7 +104,9 @@ SWEEPS = {
     # 0.28 m pole-base pad once more. Rule set beforehand: a variant is adopted for a sensor when it
     # wins more worlds than it loses there with no more collisions; of two camera variants that
     # both pass, the one with more net wins (the pair together is not measured)
-    "r22": (("round 21", {}),
+    # (since the sweep, ``lidar`` and ``oracle`` keep confirmed cells by default, so the round 21
+    # row names Nav2's clear itself)
+    "r22": (("round 21", {"recovery": {"clear_keep_logodds": math.inf}}),
             ("first clear keeps log-odds >= 2.5", {"recovery": {"clear_keep_logodds": 2.5}}),
             ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
 }  # fmt: skip

@@ -428,3 +428,19 @@ def test_recovery_config_refuses_a_nan_keep_level() -> None:
     with pytest.raises(InputError, match="clear_keep_logodds"):
         RecoveryConfig(clear_keep_logodds=math.nan)
     assert RecoveryConfig(clear_keep_logodds=math.inf).clear_keep_logodds == math.inf
+
+
+def test_each_sensor_sets_its_first_clear_keep_level_unless_the_caller_does() -> None:
+    from floorline.perception.modes import OraclePerception
+
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+
+    def keep(perception, **kw):
+        runner = EpisodeRunner(w, RIG, perception, EpisodeConfig(**kw))
+        return runner.stack.config.recovery.clear_keep_logodds
+
+    assert keep(LidarPerception(RIG)) == LidarPerception.clear_keep_logodds == 2.5
+    assert keep(OraclePerception(RIG)) == OraclePerception.clear_keep_logodds == 2.5
+    assert keep(PhantomPerception(RIG, 4.0, 0.1, 3.9)) is None  # the base class: Nav2's clear
+    mine = StackConfig(recovery=RecoveryConfig(clear_keep_logodds=math.inf))
+    assert keep(LidarPerception(RIG), stack=mine) == math.inf

@@ -83,7 +83,8 @@ class RecoveryConfig:
         clear_keep_logodds: the first ``clear`` of a streak also keeps cells whose log-odds has
             reached this (confirmed over several frames: a real object seen from near, not a
             passing misread); a later ``clear`` in the same streak forgets them too (inf: every
-            ``clear`` forgets all beyond ``clear_keep_radius_m``).
+            ``clear`` forgets all beyond ``clear_keep_radius_m``; None: the sensor's
+            ``Perception.clear_keep_logodds``, set by the episode runner, and inf without one).
         spin_rad: ``spin`` turns by this (rad); a full turn, since the camera sees ~80°.
         spin_rate_rps: turn rate (rad/s).
         backup_m: ``backup`` distance (m), issue 10's 0.3 m.
@@ -98,7 +99,7 @@ class RecoveryConfig:
     """
 
     clear_keep_radius_m: float = 1.0
-    clear_keep_logodds: float = math.inf
+    clear_keep_logodds: float | None = None
     spin_rad: float = 2.0 * math.pi
     spin_rate_rps: float = 1.0
     backup_m: float = 0.3
@@ -110,7 +111,7 @@ class RecoveryConfig:
     unpad_m: float = 2.0
 
     def __post_init__(self) -> None:
-        if math.isnan(self.clear_keep_logodds):
+        if self.clear_keep_logodds is not None and math.isnan(self.clear_keep_logodds):
             raise NavigationInputError(
                 "must be a number or inf, got nan", field="recovery.clear_keep_logodds"
             )

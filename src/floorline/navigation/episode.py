@@ -278,6 +278,8 @@ class EpisodeRunner:
         if stack_cfg.planner is None:  # and the local planner's QP solver
             base_lp = default_planner_config(stack_cfg, rig.robot.radius_m, cm_cfg.lethal_margin_m)
             stack_cfg = replace(stack_cfg, planner=perception.planner_config(base_lp))
+        # and the first clear's keep level, unless the caller's recovery settings name one
+        stack_cfg = replace(stack_cfg, recovery=perception.recovery_config(stack_cfg.recovery))
         self.stack = NavigationStack(self.prior, start, self.goal, rig, stack_cfg, world_source=world.source)
 
     # --- sensing through faults ---------------------------------------------------------------

@@ -395,7 +395,9 @@ class NavigationStack:
         if name == "clear":
             rc = self.config.recovery
             # the first clear of a streak keeps confirmed cells; a later one forgets them too
-            keep = rc.clear_keep_logodds if self.recovery.passes == 0 else math.inf
+            keep = math.inf
+            if self.recovery.passes == 0 and rc.clear_keep_logodds is not None:
+                keep = float(rc.clear_keep_logodds)
             forgotten = self.costmap.clear_beyond(pose[:2], rc.clear_keep_radius_m, keep_logodds=keep)
             kept = f", cells at log-odds >= {keep:g} kept" if math.isfinite(keep) else ""
             self._event(t, "recovery", cause, f"clear: {forgotten} credible cells forgotten{kept}")

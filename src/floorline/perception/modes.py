@@ -31,6 +31,7 @@ from floorline.rig import RigConfig
 if TYPE_CHECKING:
     from floorline.control.lqr import LQRConfig
     from floorline.mapping.costmap import CostmapConfig
+    from floorline.navigation.behaviors import RecoveryConfig
     from floorline.planning.costmap_planner import CostmapPlannerConfig
     from floorline.planning.local_planner import LocalPlannerConfig
 
@@ -125,6 +126,10 @@ class Perception(abc.ABC):
     #: The local planner's path-QP solver for this sensor (``LocalPlannerConfig.qp_solver``: ``osqp``
     #: or ``daqp``); None keeps the planner's default (``osqp``).
     qp_solver: str | None = None
+    #: The first clearing recovery of a streak keeps this sensor's cells at or above this log-odds
+    #: (``RecoveryConfig.clear_keep_logodds``); None: it forgets every cell beyond 1 m, as Nav2's
+    #: ClearCostmapExceptRegion does.
+    clear_keep_logodds: float | None = None
 
     def __init__(self, rig: RigConfig, max_range_m: float = 5.0, column_step: int = 2,
                  overhang_height_m: float | None = None) -> None:  # fmt: skip
@@ -167,6 +172,13 @@ class Perception(abc.ABC):
         if self.qp_solver is None:
             return base
         return replace(base, qp_solver=self.qp_solver)
+
+    def recovery_config(self, base: RecoveryConfig) -> RecoveryConfig:
+        """The recovery settings with this sensor's keep level for the first clear, unless ``base``
+        sets one itself."""
+        if base.clear_keep_logodds is not None or self.clear_keep_logodds is None:
+            return base
+        return replace(base, clear_keep_logodds=float(self.clear_keep_logodds))
 
     def controller_config(self, base: LQRConfig) -> LQRConfig:
         """The path tracker's settings with this sensor's regulated speed floor
@@ -358,6 +370,11 @@ class OraclePerception(Perception):
     #: ``lidar`` (two time-outs in r13) and for ``model`` (6/20 against 8/20 in r14).
     lethal_margin_m = 0.05
     stop_clearance_m = 0.24
+    #: The first clear keeps confirmed cells (log-odds >= 2.5, the denoise layer's strong level):
+    #: on 24 train-split worlds (seeds 12000–12023, ``benchmarks/choose_stack.py --sweep r22``, rule
+    #: set beforehand) it won 1 world and lost none, for oracle and lidar alike; ``model`` lost 1
+    #: and won none there, so the camera segmenters keep Nav2's clear.
+    clear_keep_logodds = 2.5
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
         frame = source.render()
@@ -402,6 +419,8 @@ class LidarPerception(Perception):
     #: collisions against 3. (Round 5's sweep of keeping a lone cell, choose_lidar_costmap.py ``r5``,
     #: ran as plain denoise: the keep level did not reach the costmap until round 8.)
     regulated_min_speed_mps = 0.1
+    #: As the oracle's (``--sweep r22``, seeds 12000–12023): won 1, lost none, collisions 2 → 1.
+    clear_keep_logodds = 2.5
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
         kw.setdefault("max_range_m", rig.lidar.range_max_m)
