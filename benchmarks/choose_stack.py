@@ -105,7 +105,8 @@ SWEEPS = {
     # wins more worlds than it loses there with no more collisions; of two camera variants that
     # both pass, the one with more net wins (the pair together is not measured)
     # (since the sweep, ``lidar`` and ``oracle`` keep confirmed cells by default, so the round 21
-    # row names Nav2's clear itself)
+    # row names Nav2's clear itself; and a later probe found that the demo's rock cells had been
+    # kept by that clear after all, BENCHMARKS round 22)
     "r22": (("round 21", {"recovery": {"clear_keep_logodds": math.inf}}),
             ("first clear keeps log-odds >= 2.5", {"recovery": {"clear_keep_logodds": 2.5}}),
             ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
