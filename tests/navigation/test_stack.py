@@ -36,11 +36,14 @@ class PhantomPerception(Perception):
         self.t += self.dt
         if self.t > self.until:
             return Observation(None)
-        cam = np.asarray(pose[:2], dtype=float)
-        d = np.hypot(*(self.pts - cam).T)
-        rays = FrameObstacles(cam, self.pts, np.ones(len(d), bool), d, np.zeros(len(d)),
-                              np.arange(len(d)), 8.0)  # fmt: skip
-        return Observation(rays)
+        return Observation(hit_rays(pose, self.pts))
+
+
+def hit_rays(pose, pts) -> FrameObstacles:
+    """Obstacle rays from the robot at ``pose`` that end on the points ``pts`` (N, 2), 8 m range."""
+    cam = np.asarray(pose[:2], dtype=float)
+    d = np.hypot(*(pts - cam).T)
+    return FrameObstacles(cam, pts, np.ones(len(d), bool), d, np.zeros(len(d)), np.arange(len(d)), 8.0)
 
 
 def run(world, perception, sim, **kw):
@@ -137,11 +140,7 @@ class ScriptedPerception(Perception):
         pts = [np.asarray(p, float) for t0, t1, p in self.segments if t0 <= self.t < t1]
         if not pts:
             return Observation(None)
-        pts = np.vstack(pts)
-        cam = np.asarray(pose[:2], dtype=float)
-        d = np.hypot(*(pts - cam).T)
-        rays = FrameObstacles(cam, pts, np.ones(len(d), bool), d, np.zeros(len(d)), np.arange(len(d)), 8.0)
-        return Observation(rays)
+        return Observation(hit_rays(pose, np.vstack(pts)))
 
 
 @pytest.mark.parametrize("keep", [math.inf, 2.5])
