@@ -592,7 +592,7 @@ def test_clear_beyond_may_keep_confirmed_cells() -> None:
     weak = [[4.0, 4.5], [4.0, 4.53], [4.0, 4.56]]
     for _ in range(20):  # 20 sightings at ~2 m: K1/2 m each, well past log-odds 2.5 (clamped at 3.5)
         cm.update(hits(cam, strong), cam)
-    for _ in range(6):  # 6 sightings at ~2.9 m: credible (> 0.85), below 2.5
+    for _ in range(6):  # 6 sightings at ~2.5 m: credible (> 0.85), below 2.5
         cm.update(hits(cam, weak), cam)
     lo = cm.obstacles.logodds
     rs, cs = cm.obstacles.cell_of(strong)
