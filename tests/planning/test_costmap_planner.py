@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
@@ -163,3 +165,117 @@ def test_quantized_weights_keep_pyastar2d_from_crashing() -> None:
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.startswith("route")
+
+
+class GridField:
+    """A clearance field given cell by cell (m), read between cell centres by bilinear interpolation
+    (scipy's ``map_coordinates``, a second implementation of the costmap's own), with the master
+    grid's cell conventions (origin at 0, rows along y)."""
+
+    def __init__(self, clear: np.ndarray, res: float = 0.05) -> None:
+        self.grid = np.asarray(clear, dtype=np.float32)
+        self.resolution = res
+        self.config = CostmapConfig()
+
+    def clearance_grid(self) -> np.ndarray:
+        return self.grid.copy()
+
+    def clearance(self, xy) -> np.ndarray:
+        from scipy.ndimage import map_coordinates
+
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        u, v = xy[:, 0] / self.resolution - 0.5, xy[:, 1] / self.resolution - 0.5
+        return map_coordinates(self.grid.astype(float), [v, u], order=1, mode="nearest")
+
+    def cell_of(self, xy):
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        c = np.floor(xy / self.resolution).astype(np.int64)
+        return c[:, 1], c[:, 0]
+
+    def cell_centers(self, rows, cols) -> np.ndarray:
+        r, c = np.asarray(rows), np.asarray(cols)
+        return np.column_stack([(c + 0.5) * self.resolution, (r + 0.5) * self.resolution])
+
+
+def two_rooms(chain_value: float, diagonal: bool, straight: bool) -> GridField:
+    """Two open rooms (clearance 1 m) in a field of lethal cells (0.1 m), joined by a one-cell
+    passage whose cells hold ``chain_value``: a diagonal chain (each step to a corner neighbour) and/or
+    a straight row (a longer way round, below)."""
+    g = np.full((80, 80), 0.1)
+    g[5:25, 5:25] = 1.0  # the start's room
+    g[45:65, 45:65] = 1.0  # the goal's room
+    if diagonal:
+        for k in range(25, 45):
+            g[k, k] = chain_value
+    if straight:
+        g[70, 15:56] = chain_value  # down from the start's room, along row 70, up to the goal's
+        g[25:71, 15] = chain_value
+        g[65:71, 55] = chain_value
+    return GridField(g)
+
+
+def test_a_diagonal_gap_whose_cells_keep_the_radius_but_whose_corners_do_not_is_no_route() -> None:
+    """Every cell of the chain keeps the lethal radius, so A* alone takes it; between two diagonal
+    cells the line crosses a corner that reads the mean of two chain cells and two lethal ones, and
+    no sideways offset clears it: the local planner would refuse it, so the replanner does."""
+    cm = two_rooms(CostmapConfig().lethal_radius_m + 0.01, diagonal=True, straight=False)
+    corner = cm.clearance(np.array([[30 * 0.05, 30 * 0.05]]))[0]  # the corner between (29,29), (30,30)
+    assert corner < cm.config.lethal_radius_m  # the precondition
+    with pytest.raises(NoRouteError, match="too narrow for that along any line"):
+        plan_on_costmap(cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0))
+
+
+def test_the_replanner_takes_the_longer_way_a_robot_can_drive_over_a_diagonal_gap() -> None:
+    lethal = CostmapConfig().lethal_radius_m
+    cm = two_rooms(lethal + 0.01, diagonal=True, straight=True)
+    path = plan_on_costmap(cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0))
+    xy = path.reference.xy
+    assert xy[:, 1].min() < 70 * 0.05  # went down to the straight row, not along the diagonal
+    assert np.all(cm.clearance(xy[1:-1]) >= lethal - 1e-6)
+
+
+def test_nudge_moves_points_sideways_until_they_clear_a_post() -> None:
+    """A straight line 0.15 m from a post, target 0.25 m: the points near the post move along the
+    normal (x unchanged) by just enough; the ends stay; the rest of the line is untouched."""
+    from floorline.planning.costmap_planner import _nudge_clear
+
+    res = 0.05
+    rc = (np.arange(60) + 0.5) * res
+    X, Y = np.meshgrid(rc, rc)
+    post = np.array([1.5, 1.65])
+    cm = GridField(np.hypot(X - post[0], Y - post[1]), res)
+    pts = np.column_stack([np.arange(0.5, 2.5 + 1e-9, 0.025), np.full(81, 1.5)])
+    out, short = _nudge_clear(cm, pts, 0.25, 0.255)
+    assert not short.any()
+    assert np.all(cm.clearance(out) >= 0.25 - 0.005)  # bilinear reads a cone's tip a little short
+    np.testing.assert_allclose(out[:, 0], pts[:, 0], atol=1e-9)
+    np.testing.assert_allclose(out[[0, -1]], pts[[0, -1]])
+    moved = np.abs(out[:, 1] - 1.5) > 1e-9
+    assert np.all(out[moved, 1] < 1.5)  # away from the post, never towards it
+    assert np.abs(out[:, 1] - 1.5).max() <= 0.15 + 1e-9
+    far = np.abs(pts[:, 0] - post[0]) > 0.5
+    assert not moved[far].any()
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-1.0, 1.0), st.lists(st.floats(0.35, 0.7), min_size=12, max_size=12),
+       st.floats(0.5, 3.5), st.floats(0.5, 3.5))  # fmt: skip
+def test_every_replanned_reference_keeps_the_lethal_radius_along_its_whole_length(
+    slant, spacing, y0, y1
+) -> None:
+    """A slanted row of posts (0.1 m thick, in the prior) whose gaps lie around the lethal diameter,
+    between start and goal: every reference the replanner hands over keeps the lethal radius at
+    every 5 cm sample of its length (the DP's question), or there is no route; never a route the
+    local planner must refuse."""
+    ys = np.cumsum([0.0, *spacing])
+    ys = ys[ys <= 4.0]
+    segs = [*ROOM] + [[4.0 + slant * (y - 2.0) / 2.0, y, 4.0 + slant * (y - 2.0) / 2.0 + 1e-3, y] for y in ys]
+    prior = PriorMap.from_walls(segs, 0.1, (-0.05, -0.05, 8.05, 4.05))
+    cm = LayeredCostmap(prior, CostmapConfig(), start_xy=(1.0, y0))
+    lethal = cm.config.lethal_radius_m
+    start, goal = np.array([1.0, y0]), np.array([7.0, y1])
+    try:
+        path = plan_on_costmap(cm, start, goal, CostmapPlannerConfig(route_margin_cells=0))
+    except NoRouteError:
+        return
+    assert np.all(cm.clearance(path.reference.xy) >= lethal - 1e-6)
