@@ -110,6 +110,16 @@ SWEEPS = {
     "r22": (("round 21", {"recovery": {"clear_keep_logodds": math.inf}}),
             ("first clear keeps log-odds >= 2.5", {"recovery": {"clear_keep_logodds": 2.5}}),
             ("camera thin pad 0.28 m", {"camera": {"thin_pad_m": 0.28}})),
+    # round 23: the replanner's route check (``CostmapPlannerConfig.check_route``: nudge a route's
+    # points short of the lethal radius sideways, shut a gap no offset clears, search again; probed
+    # on office-train-12012, where the reference dipped to 0.221 m against 0.25 m and the robot
+    # stood blocked). A first paired run on train worlds 12200-12231 (bench navigation on two code
+    # snapshots) changed 4 lidar and 2 oracle episodes: won 0, lost 1 (lidar met a pedestal on the
+    # changed route), collisions 5 -> 5 + 1. Rule, written before this sweep ran: pooled with that
+    # run, the check is adopted when it wins at least as many worlds as it loses (lidar and oracle
+    # together) with no more collisions in total
+    "r23": (("round 22", {}),
+            ("route check", {"replanner": {"check_route": True}})),
 }  # fmt: skip
 
 

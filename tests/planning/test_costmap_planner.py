@@ -217,18 +217,25 @@ def two_rooms(chain_value: float, diagonal: bool, straight: bool) -> GridField:
 def test_a_diagonal_gap_whose_cells_keep_the_radius_but_whose_corners_do_not_is_no_route() -> None:
     """Every cell of the chain keeps the lethal radius, so A* alone takes it; between two diagonal
     cells the line crosses a corner that reads the mean of two chain cells and two lethal ones, and
-    no sideways offset clears it: the local planner would refuse it, so the replanner does."""
+    no sideways offset clears it: the local planner would refuse it, so the checking replanner does.
+    Without the check (the default, round 22's behaviour) the chain is handed over."""
     cm = two_rooms(CostmapConfig().lethal_radius_m + 0.01, diagonal=True, straight=False)
     corner = cm.clearance(np.array([[30 * 0.05, 30 * 0.05]]))[0]  # the corner between (29,29), (30,30)
     assert corner < cm.config.lethal_radius_m  # the precondition
     with pytest.raises(NoRouteError, match="too narrow for that along any line"):
-        plan_on_costmap(cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0))
+        plan_on_costmap(
+            cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0, check_route=True)
+        )
+    unchecked = plan_on_costmap(cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0))
+    assert cm.clearance(unchecked.reference.xy[1:-1]).min() < corner + 0.01
 
 
 def test_the_replanner_takes_the_longer_way_a_robot_can_drive_over_a_diagonal_gap() -> None:
     lethal = CostmapConfig().lethal_radius_m
     cm = two_rooms(lethal + 0.01, diagonal=True, straight=True)
-    path = plan_on_costmap(cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0))
+    path = plan_on_costmap(
+        cm, (0.75, 0.75), (2.75, 2.75), CostmapPlannerConfig(route_margin_cells=0, check_route=True)
+    )
     xy = path.reference.xy
     assert xy[:, 1].min() < 70 * 0.05  # went down to the straight row, not along the diagonal
     assert np.all(cm.clearance(xy[1:-1]) >= lethal - 1e-6)
@@ -275,7 +282,7 @@ def test_every_replanned_reference_keeps_the_lethal_radius_along_its_whole_lengt
     lethal = cm.config.lethal_radius_m
     start, goal = np.array([1.0, y0]), np.array([7.0, y1])
     try:
-        path = plan_on_costmap(cm, start, goal, CostmapPlannerConfig(route_margin_cells=0))
+        path = plan_on_costmap(cm, start, goal, CostmapPlannerConfig(route_margin_cells=0, check_route=True))
     except NoRouteError:
         return
     assert np.all(cm.clearance(path.reference.xy) >= lethal - 1e-6)

@@ -25,13 +25,13 @@ named steps:
 1. **pull**: any-angle shortcuts (string pulling) of the cell route: a shortcut is taken when it keeps
    the lethal clearance and meets no higher cost than the stretch of route it replaces, so the taut
    route stays in the A* route's passage and keeps its preference for open space;
-2. **nudge**: the pulled route, every half cell, is checked against the lethal radius the way the
+2. **nudge** (``check_route``, off by default; round 23): the pulled route, every half cell, is checked against the lethal radius the way the
    DP checks its samples (bilinear, between cell centres). A diagonal step between two cells that
    each keep the radius can cross a corner that does not (office-train-12012, ``oracle``: 0.243 m
    against 0.25 m). Each point short of it moves sideways, along the route's normal, to the nearest
    offset within 0.15 m that has the room, its neighbours bending with it (the DP's own question,
    asked at 5 mm steps);
-3. **check**: a point that no offset clears marks a gap narrower than the lethal radius along any
+3. **check** (``check_route``): a point that no offset clears marks a gap narrower than the lethal radius along any
    line: that gap is shut and the tier searches again (``gap_retries`` times), so a route handed to
    the local planner is one it can drive at l = 0 (issue 10 item 3: before this, on
    office-train-12012 the robot stood blocked from 27 s to the end of a 60 s run while the
@@ -41,7 +41,8 @@ named steps:
 5. **smooth**: a mean filter, except where a smoothed segment would come closer than the lethal radius
    (there the segment keeps its unsmoothed points, as the 1 m planner does);
 6. **spline**: the reference line's cubic spline, checked every 5 cm; where it cuts into the lethal
-   zone, the spline through the unsmoothed waypoints, then through the whole nudged route.
+   zone, the spline through the unsmoothed waypoints, then through the whole nudged route (without
+   ``check_route``: through the waypoints every 0.1 m), the last taken as it is.
 """
 
 from __future__ import annotations
@@ -87,6 +88,11 @@ class CostmapPlannerConfig:
             merely keeps the lethal radius (module docstring, "two tiers"). 0: one tier. The
             episode runner takes each sensor's value (``Perception.route_margin_cells``: one tier
             for the camera segmenters, chosen on train-split worlds in round 16).
+        check_route: steps 2 and 3 (nudge and check, module docstring) and the whole nudged route
+            as the spline's last fall-back. Off by default: on 32 train-split worlds it changed 4
+            ``lidar`` and 2 ``oracle`` episodes, won none and lost one (a pedestal the scan plane
+            misses, met on the changed route), so by the rule written before that run it was not
+            adopted (BENCHMARKS.md, round 23).
         gap_retries: how many times a tier shuts a gap its route's line cannot pass at the lethal
             radius and searches again (module docstring, "the check"), before the next tier.
     """
@@ -96,6 +102,7 @@ class CostmapPlannerConfig:
     smooth_window: int = 5
     goal_snap_m: float = 0.3
     route_margin_cells: float = 0.5
+    check_route: bool = False
     gap_retries: int = 2
 
 
@@ -196,7 +203,9 @@ def plan_on_costmap(
             route = _search(w_t.copy(), (sr, sc), (gr, gc), need, res, cfg, goal, raise_on_goal=last)
             if route is None:
                 break
-            line, narrow = _route_line(costmap, route, start, goal, lethal, cfg.waypoint_spacing_m)
+            line, narrow = _route_line(
+                costmap, route, start, goal, lethal, cfg.waypoint_spacing_m, cfg.check_route
+            )
             if len(narrow) == 0:
                 found = (route, *line)
                 break
@@ -228,7 +237,7 @@ def plan_on_costmap(
 
 
 def _route_line(costmap: CostGrid, route: NDArray[np.int64], start: NDArray[np.float64],
-                goal: NDArray[np.float64], lethal: float, spacing_m: float,
+                goal: NDArray[np.float64], lethal: float, spacing_m: float, check: bool,
                 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]:  # fmt: skip
     """Steps 1, 2 and 4 for a cell route: ((the pulled and nudged route every half cell, its
     thinned waypoints), the points (P, 2) that still fall short of the lethal radius, for step 3)."""
@@ -238,6 +247,10 @@ def _route_line(costmap: CostGrid, route: NDArray[np.int64], start: NDArray[np.f
     # The later steps keep the lethal radius itself: a shortcut may meet no higher cost than the
     # stretch it replaces, so it cannot cut back into a gap the stricter tier avoided.
     pulled = _pull_string(costmap, cells_xy, lethal)
+    if not check:
+        # Before round 23: the thinned waypoints, and a spline through them every 0.1 m at last.
+        waypoints = _thin(_densify(pulled, spacing_m), spacing_m)
+        return (_densify(waypoints, 0.1), waypoints), np.empty((0, 2))
     dense = _densify(pulled, 0.5 * res)
     nudged, short = _nudge_clear(costmap, dense, lethal, lethal + 0.1 * res)
     if nudged is dense:
@@ -427,9 +440,10 @@ def _smooth_keeping_clear(costmap: CostGrid, pts: NDArray[np.float64], window: i
 def _spline_keeping_clear(costmap: CostGrid, smooth: NDArray[np.float64], raw: NDArray[np.float64],
                           dense: NDArray[np.float64], lethal: float) -> ReferenceLine:  # fmt: skip
     """The reference line through ``smooth``, unless the spline (sampled every 5 cm) cuts into the
-    lethal zone; then through the unsmoothed waypoints ``raw``, then through ``dense`` (the pulled
-    route every half cell: a spline through close points hugs the polyline, whose segments keep the
-    lethal clearance), the last taken as it is."""
+    lethal zone; then through the unsmoothed waypoints ``raw``, then through ``dense`` (with the
+    route check, the nudged route every half cell: a spline through close points hugs the polyline,
+    whose segments keep the lethal clearance; without it, the waypoints every 0.1 m), the last
+    taken as it is."""
     ref = ReferenceLine.from_waypoints(smooth)
     for pts in (raw, dense):
         if len(ref.xy) < 3 or np.all(costmap.clearance(ref.xy[1:-1]) >= lethal):
