@@ -150,7 +150,10 @@ def test_bundled_model_perception_reports_confidence_weights(room_box) -> None:
 
 def test_each_sensor_sets_its_replanner_tier_and_a_callers_replanner_wins() -> None:
     """The camera segmenters route with one tier, the lidar and the oracle with two (round 16's
-    train sweep); the episode runner hands each sensor's to the stack unless the caller gave one."""
+    train sweep) and the route check (round 23's); the episode runner hands each sensor's to the
+    stack unless the caller gave one."""
+    from dataclasses import replace
+
     from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
     from floorline.navigation.stack import StackConfig
     from floorline.perception.modes import make_perception
@@ -160,14 +163,17 @@ def test_each_sensor_sets_its_replanner_tier_and_a_callers_replanner_wins() -> N
 
     rig, base = RigConfig(), CostmapPlannerConfig()
     assert make_perception("classic", rig).replanner_config(base).route_margin_cells == 0.0
-    for mode in ("lidar", "oracle", "blind"):
-        assert make_perception(mode, rig).replanner_config(base) == base
+    assert make_perception("blind", rig).replanner_config(base) == base
+    for mode in ("lidar", "oracle"):  # two tiers, and the route check of round 23
+        assert make_perception(mode, rig).replanner_config(base) == replace(base, check_route=True)
+    assert make_perception("classic", rig).replanner_config(base).check_route is False
     world = generate_world("office", 5, "train")
     camera = make_perception("classic", rig)
     runner = EpisodeRunner(world, rig, camera)
     assert runner.stack.replanner_config.route_margin_cells == 0.0
     runner = EpisodeRunner(world, rig, make_perception("lidar", rig))
     assert runner.stack.replanner_config.route_margin_cells == base.route_margin_cells == 0.5
+    assert runner.stack.replanner_config.check_route is True
     given = StackConfig(replanner=CostmapPlannerConfig(route_margin_cells=1.0))
     runner = EpisodeRunner(world, rig, camera, config=EpisodeConfig(stack=given))
     assert runner.stack.replanner_config.route_margin_cells == 1.0

@@ -114,6 +114,9 @@ class Perception(abc.ABC):
     #: The cost-aware replanner's first-tier margin for this sensor (cells,
     #: ``CostmapPlannerConfig.route_margin_cells``); None keeps the base value (two tiers, 0.5).
     route_margin_cells: float | None = None
+    #: The replanner's route check for this sensor (``CostmapPlannerConfig.check_route``); None
+    #: keeps the base value (off).
+    check_route: bool | None = None
     #: This sensor's top speed (m/s, ``SpeedLimits.max_speed_mps``); None keeps the controller's
     #: (0.5 m/s). A camera that maps an object only after several frames has fewer of them per
     #: metre at a higher speed. Every mode keeps None: on 32 train-split worlds ``model`` at 0.35 m/s
@@ -162,10 +165,13 @@ class Perception(abc.ABC):
         return replace(base, **given) if given else base
 
     def replanner_config(self, base: CostmapPlannerConfig) -> CostmapPlannerConfig:
-        """The replanner's settings with this sensor's first-tier margin, where set."""
-        if self.route_margin_cells is None:
-            return base
-        return replace(base, route_margin_cells=self.route_margin_cells)
+        """The replanner's settings with this sensor's first-tier margin and route check, where set."""
+        given: dict[str, Any] = {}
+        if self.route_margin_cells is not None:
+            given["route_margin_cells"] = self.route_margin_cells
+        if self.check_route is not None:
+            given["check_route"] = bool(self.check_route)
+        return replace(base, **given) if given else base
 
     def planner_config(self, base: LocalPlannerConfig) -> LocalPlannerConfig:
         """The local planner's settings with this sensor's path-QP solver, where set."""
@@ -375,6 +381,11 @@ class OraclePerception(Perception):
     #: set beforehand) it won 1 world and lost none, for oracle and lidar alike; ``model`` lost 1
     #: and won none there, so the camera segmenters keep Nav2's clear.
     clear_keep_logodds = 2.5
+    #: The replanner's route check (round 23). Two paired runs on 64 train-split worlds (seeds
+    #: 12200–12263), ``lidar`` and ``oracle`` together, by a rule written before each ran: it won 1
+    #: world and lost 1, collisions 9 → 9, and a tie adopts it (a correctness fix: a route handed
+    #: over keeps the lethal radius along its line). ``oracle`` alone: won 0, lost 0 (BENCHMARKS.md).
+    check_route = True
 
     def observe(self, source: SensorSource, pose: NDArray[np.float64]) -> Observation:
         frame = source.render()
@@ -421,6 +432,8 @@ class LidarPerception(Perception):
     regulated_min_speed_mps = 0.1
     #: As the oracle's (``--sweep r22``, seeds 12000–12023): won 1, lost none, collisions 2 → 1.
     clear_keep_logodds = 2.5
+    #: As the oracle's (round 23): ``lidar`` alone won 1 and lost 1, collisions 6 → 6.
+    check_route = True
 
     def __init__(self, rig: RigConfig, beam_step: int = 2, **kw: Any) -> None:
         kw.setdefault("max_range_m", rig.lidar.range_max_m)

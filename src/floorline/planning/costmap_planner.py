@@ -25,14 +25,14 @@ named steps:
 1. **pull**: any-angle shortcuts (string pulling) of the cell route: a shortcut is taken when it keeps
    the lethal clearance and meets no higher cost than the stretch of route it replaces, so the taut
    route stays in the A* route's passage and keeps its preference for open space;
-2. **nudge** (``check_route``, off by default; round 23): the pulled route, every half cell, is checked against the lethal radius the way the
-   DP checks its samples (bilinear, between cell centres). A diagonal step between two cells that
-   each keep the radius can cross a corner that does not (office-train-12012, ``oracle``: 0.243 m
-   against 0.25 m). Each point short of it moves sideways, along the route's normal, to the nearest
-   offset within 0.15 m that has the room, its neighbours bending with it (the DP's own question,
-   asked at 5 mm steps);
-3. **check** (``check_route``): a point that no offset clears marks a gap narrower than the lethal radius along any
-   line: that gap is shut and the tier searches again (``gap_retries`` times), so a route handed to
+2. **nudge** (``check_route``: ``lidar`` and ``oracle``, round 23): the pulled route, every half
+   cell, is checked against the lethal radius the way the DP checks its samples (bilinear, between
+   cell centres). A diagonal step between two cells that each keep the radius can cross a corner
+   that does not (office-train-12012, ``oracle``: 0.243 m against 0.25 m). Each point short of it
+   moves sideways, along the route's normal, to the nearest offset within 0.15 m that has the room,
+   its neighbours bending with it (the DP's own question, asked at 5 mm steps);
+3. **check** (``check_route``): a point that no offset clears marks a gap narrower than the lethal
+   radius along any line: that gap is shut and the tier searches again (``gap_retries`` times), so a route handed to
    the local planner is one it can drive at l = 0 (issue 10 item 3: before this, on
    office-train-12012 the robot stood blocked from 27 s to the end of a 60 s run while the
    replanner handed over the same refused route 26 times);
@@ -89,10 +89,10 @@ class CostmapPlannerConfig:
             episode runner takes each sensor's value (``Perception.route_margin_cells``: one tier
             for the camera segmenters, chosen on train-split worlds in round 16).
         check_route: steps 2 and 3 (nudge and check, module docstring) and the whole nudged route
-            as the spline's last fall-back. Off by default: on 32 train-split worlds it changed 4
-            ``lidar`` and 2 ``oracle`` episodes, won none and lost one (a pedestal the scan plane
-            misses, met on the changed route), so by the rule written before that run it was not
-            adopted (BENCHMARKS.md, round 23).
+            as the spline's last fall-back. Off here; the episode runner takes each sensor's
+            (``Perception.check_route``): on for ``lidar`` and ``oracle`` since round 23 (two paired
+            train-split runs, 64 worlds: won 1, lost 1, collisions 9 → 9; a tie adopts it by the
+            rule written first), off for the camera segmenters, which were not measured with it.
         gap_retries: how many times a tier shuts a gap its route's line cannot pass at the lethal
             radius and searches again (module docstring, "the check"), before the next tier.
     """
