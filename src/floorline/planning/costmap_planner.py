@@ -32,8 +32,8 @@ named steps:
    moves sideways, along the route's normal, to the nearest offset within 0.15 m that has the room,
    its neighbours bending with it (the DP's own question, asked at 5 mm steps);
 3. **check** (``check_route``): a point that no offset clears marks a gap narrower than the lethal
-   radius along any line: that gap is shut and the tier searches again (``gap_retries`` times), so a route handed to
-   the local planner is one it can drive at l = 0 (issue 10 item 3: before this, on
+   radius along any line: that gap is shut and the tier searches again (``gap_retries`` times), so
+   a route handed to the local planner is one it can drive at l = 0 (issue 10 item 3: before this, on
    office-train-12012 the robot stood blocked from 27 s to the end of a 60 s run while the
    replanner handed over the same refused route 26 times);
 4. **thin**: keep every ``waypoint_spacing_m`` of the route (plus its ends), and every point where
@@ -279,9 +279,11 @@ def _nudge_clear(costmap: CostGrid, pts: NDArray[np.float64], need: float, targe
     at 5 mm steps before the route is handed over. Returns the points (``pts`` itself when none
     falls short) and which still fall short of ``need``."""
     n = len(pts)
+    if n < 3:
+        return pts, np.zeros(n, dtype=bool)
     first_short = costmap.clearance(pts) < need
     first_short[[0, -1]] = False
-    if n < 3 or not first_short.any():
+    if not first_short.any():
         return pts, np.zeros(n, dtype=bool)
     out = pts.copy()
     offsets = np.arange(-reach_m, reach_m + 0.5 * step_m, step_m)
