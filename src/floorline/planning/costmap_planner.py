@@ -109,7 +109,8 @@ class CostmapPlannerConfig:
 @dataclass(frozen=True, eq=False)
 class CostmapPath:
     """A replanned route: ``cells_xy`` (K, 2) cell centres of the A* route, ``waypoints`` (M, 2) the
-    smoothed waypoints, ``reference`` the splined line (all m, map frame), ``cost`` the A* cost."""
+    smoothed waypoints, ``reference`` the splined line (all m, map frame), ``cost`` the A* cost (the
+    sum of the weights the search used)."""
 
     cells_xy: NDArray[np.float64]
     waypoints: NDArray[np.float64]
@@ -187,7 +188,7 @@ def plan_on_costmap(
     gr, gc = cell(goal, "goal")
     margin = max(cfg.route_margin_cells, 0.0) * res
     tiers = ([lethal + margin] if margin > 0 else []) + [lethal]
-    found: tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]] | None = None
+    found: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float] | None = None
     narrow: NDArray[np.float64] = np.empty((0, 2))
     for k_tier, need in enumerate(tiers):
         last = k_tier == len(tiers) - 1
@@ -200,14 +201,17 @@ def plan_on_costmap(
             near_goal = (slice(max(gr - kg, 0), gr + kg + 1), slice(max(gc - kg, 0), gc + kg + 1))
             w_t[near_goal] = w[near_goal]
         for _ in range(cfg.gap_retries + 1):
-            route = _search(w_t.copy(), (sr, sc), (gr, gc), need, res, cfg, goal, raise_on_goal=last)
+            w_s = w_t.copy()  # the search lets the robot leave its own disc in these weights
+            route = _search(w_s, (sr, sc), (gr, gc), need, res, cfg, goal, raise_on_goal=last)
             if route is None:
                 break
+            cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
+            cells_xy[0], cells_xy[-1] = start, goal
             line, narrow = _route_line(
-                costmap, route, start, goal, lethal, cfg.waypoint_spacing_m, cfg.check_route
+                costmap, cells_xy, start, goal, lethal, cfg.waypoint_spacing_m, cfg.check_route
             )
             if len(narrow) == 0:
-                found = (route, *line)
+                found = (cells_xy, *line, float(np.sum(w_s[route[:, 0], route[:, 1]])))
                 break
             # Step 3 (check): the route's best line through some gap still dips below the lethal
             # radius (its cells keep it at their centres only): shut that gap and search again.
@@ -226,24 +230,20 @@ def plan_on_costmap(
             f"no route from {tuple(np.round(start, 2).tolist())} to {tuple(np.round(goal, 2).tolist())} through cells "
             f"with at least {lethal:.2f} m clearance{where}"
         )
-    route, dense, waypoints = found
-    cost = float(np.sum(w[route[:, 0], route[:, 1]]))
-    cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
-    cells_xy[0], cells_xy[-1] = start, goal
+    cells_xy, dense, waypoints, cost = found
     del clear
     smooth = _smooth_keeping_clear(costmap, waypoints, cfg.smooth_window, lethal)
     reference = _spline_keeping_clear(costmap, smooth, waypoints, dense, lethal)
     return CostmapPath(cells_xy=cells_xy, waypoints=smooth, reference=reference, cost=cost)
 
 
-def _route_line(costmap: CostGrid, route: NDArray[np.int64], start: NDArray[np.float64],
+def _route_line(costmap: CostGrid, cells_xy: NDArray[np.float64], start: NDArray[np.float64],
                 goal: NDArray[np.float64], lethal: float, spacing_m: float, check: bool,
                 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]:  # fmt: skip
-    """Steps 1, 2 and 4 for a cell route: ((the pulled and nudged route every half cell, its
+    """Steps 1, 2 and 4 for a cell route (``cells_xy``, its ends at start and goal): ((the pulled
+    and nudged route every half cell, its
     thinned waypoints), the points (P, 2) that still fall short of the lethal radius, for step 3)."""
     res = costmap.resolution
-    cells_xy = costmap.cell_centers(route[:, 0], route[:, 1])
-    cells_xy[0], cells_xy[-1] = start, goal
     # The later steps keep the lethal radius itself: a shortcut may meet no higher cost than the
     # stretch it replaces, so it cannot cut back into a gap the stricter tier avoided.
     pulled = _pull_string(costmap, cells_xy, lethal)
