@@ -115,7 +115,7 @@ SWEEPS = {
     # on office-train-12012, where the reference dipped to 0.221 m against 0.25 m and the robot
     # stood blocked). A first paired run on train worlds 12200-12231 (bench navigation on two code
     # snapshots) changed 4 lidar and 2 oracle episodes: won 0, lost 1 (lidar met a pedestal on the
-    # changed route), collisions 5 -> 5 + 1. Rule, written before this sweep ran: pooled with that
+    # changed route), collisions 4 -> 5. Rule, written before this sweep ran: pooled with that
     # run, the check is adopted when it wins at least as many worlds as it loses (lidar and oracle
     # together) with no more collisions in total
     "r23": (("round 22", {}),

@@ -1,6 +1,7 @@
 """Drive one episode and, for the first blocked local plans after a time, print the robot's pose and
 clearance and the costmap's clearance along the reference ahead of it, every 0.1 m (BENCHMARKS.md
-round 22: the local planner refuses a gap the replanner accepts). Train-split worlds only.
+round 22: the local planner refuses a gap the replanner accepts). Train-split worlds only. The
+replanner runs without round 23's route check (as in round 22), unless ``--check``.
 
     PYTHONPATH=src python benchmarks/diagnose_blocked.py office-train-12012 --mode oracle --after 40
 """
@@ -11,6 +12,7 @@ import argparse
 import os
 
 import numpy as np
+from _diagnose import world_named
 
 
 def main() -> None:
@@ -20,20 +22,18 @@ def main() -> None:
     ap.add_argument("--after", type=float, default=0.0, help="report blocked plans from this time (s)")
     ap.add_argument("--count", type=int, default=3, help="how many blocked plans to report")
     ap.add_argument("--max-time", type=float, default=60.0)
+    ap.add_argument("--check", action="store_true", help="the replanner's route check on (round 23)")
     a = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from floorline.navigation.episode import run_world
-    from floorline.navigation.stack import NavigationStack
+    from floorline.navigation.stack import NavigationStack, StackConfig
     from floorline.perception.modes import make_perception
+    from floorline.planning.costmap_planner import CostmapPlannerConfig
     from floorline.planning.frenet import project
     from floorline.planning.local_planner import LocalPlanner
     from floorline.rig import RigConfig
-    from floorline.worlds.generator import generate_world
 
-    style, split, seed = a.world.split("-")
-    if split != "train":
-        raise SystemExit(f"{a.world}: a train-split world, please (diagnoses choose nothing on test worlds)")
-    world = generate_world(style, int(seed), split)
+    world, seed = world_named(a.world)
     clock = {"t": 0.0, "shown": 0}
     plan, step = LocalPlanner.plan, NavigationStack.step
 
@@ -58,9 +58,9 @@ def main() -> None:
     LocalPlanner.plan = traced_plan  # type: ignore[method-assign]
     NavigationStack.step = timed_step  # type: ignore[method-assign]
     rig = RigConfig()
-    res = run_world(
-        world, rig, a.mode, max_time_s=a.max_time, seed=int(seed), perception=make_perception(a.mode, rig)
-    )
+    stack = StackConfig(replanner=CostmapPlannerConfig(check_route=a.check))
+    res = run_world(world, rig, a.mode, max_time_s=a.max_time, seed=seed,
+                    perception=make_perception(a.mode, rig), stack=stack)  # fmt: skip
     s = res.summary()
     print({k: s[k] for k in ("success", "failure_cause", "time_s", "replans", "plan_statuses")})
 

@@ -14,6 +14,7 @@ import argparse
 import os
 
 import numpy as np
+from _diagnose import world_named
 
 
 def main() -> None:
@@ -29,10 +30,8 @@ def main() -> None:
     from floorline.mapping.costmap import LayeredCostmap
     from floorline.navigation.episode import run_world
     from floorline.rig import RigConfig
-    from floorline.worlds.generator import generate_world
 
-    style, split, seed = a.world.split("-")
-    world = generate_world(style, int(seed), split)
+    world, _ = world_named(a.world, train_only=False)
     centre = np.asarray(world.obstacles[a.obstacle].pose[:2], dtype=float)
     original = LayeredCostmap.clear_beyond
 

@@ -14,6 +14,7 @@ import argparse
 import os
 
 import numpy as np
+from _diagnose import world_named
 
 
 def main() -> None:
@@ -31,12 +32,8 @@ def main() -> None:
     from floorline.perception.modes import make_perception
     from floorline.planning import costmap_planner as cp
     from floorline.rig import RigConfig
-    from floorline.worlds.generator import generate_world
 
-    style, split, seed = a.world.split("-")
-    if split != "train":
-        raise SystemExit(f"{a.world}: a train-split world, please (diagnoses choose nothing on test worlds)")
-    world = generate_world(style, int(seed), split)
+    world, seed = world_named(a.world)
     seen: dict[str, float | bool] = {"need": float("nan"), "bottleneck_shown": False}
     search, replan = cp._search, NavigationStack.replan
 
@@ -73,7 +70,7 @@ def main() -> None:
     NavigationStack.replan = traced_replan  # type: ignore[method-assign]
     rig = RigConfig()
     stack = StackConfig(replanner=cp.CostmapPlannerConfig(check_route=a.check))
-    res = run_world(world, rig, a.mode, max_time_s=a.max_time, seed=int(seed),
+    res = run_world(world, rig, a.mode, max_time_s=a.max_time, seed=seed,
                     perception=make_perception(a.mode, rig), stack=stack)  # fmt: skip
     s = res.summary()
     print({k: s[k] for k in ("success", "failure_cause", "time_s", "replans", "plan_statuses")})
