@@ -85,6 +85,8 @@ class AdaptConfig:
             (``segmentation.data.AugmentConfig.squeeze_prob``); 0 is off.
         pole_prob: probability that a training frame gets pasted thin poles
             (``segmentation.poles``); 0 is off.
+        overhang_prob: probability that a training frame gets pasted ellipsoids that overhang their
+            floor contact (``segmentation.overhangs``); 0 is off.
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -103,6 +105,7 @@ class AdaptConfig:
     thin_weight: float = 1.0
     squeeze_prob: float = 0.0
     pole_prob: float = 0.0
+    overhang_prob: float = 0.0
     threads: int = 2
     figure_frames: int = 4
 
@@ -123,6 +126,10 @@ class AdaptConfig:
             raise InputError(f"must be a probability in [0, 1], got {self.squeeze_prob}", field="--squeeze")
         if not 0.0 <= self.pole_prob <= 1.0:
             raise InputError(f"must be a probability in [0, 1], got {self.pole_prob}", field="--poles")
+        if not 0.0 <= self.overhang_prob <= 1.0:
+            raise InputError(
+                f"must be a probability in [0, 1], got {self.overhang_prob}", field="--overhangs"
+            )
 
 
 @dataclass
@@ -610,6 +617,7 @@ def _finetune_stage(
     from floorline.segmentation.export import export_onnx
     from floorline.segmentation.finetune import FinetuneConfig, finetune, load_base_model
     from floorline.segmentation.models import load_checkpoint, save_checkpoint
+    from floorline.segmentation.overhangs import OverhangConfig
     from floorline.segmentation.poles import PoleConfig
 
     torch.set_num_threads(cfg.threads)
@@ -631,7 +639,10 @@ def _finetune_stage(
             threads=cfg.threads,
             thin_weight=cfg.thin_weight,
             augment=replace(
-                AugmentConfig(), squeeze_prob=cfg.squeeze_prob, poles=PoleConfig(prob=cfg.pole_prob)
+                AugmentConfig(),
+                squeeze_prob=cfg.squeeze_prob,
+                poles=PoleConfig(prob=cfg.pole_prob),
+                overhangs=OverhangConfig(prob=cfg.overhang_prob),
             ),
         )
         size = tuple(model.config["input_size"])

@@ -250,7 +250,10 @@ def test_adapt_on_a_tiny_site_raises_heldout_miou(tmp_path: Path):
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
-@pytest.mark.parametrize("field, option", [("squeeze_prob", "--squeeze"), ("pole_prob", "--poles")])
+@pytest.mark.parametrize(
+    "field, option",
+    [("squeeze_prob", "--squeeze"), ("pole_prob", "--poles"), ("overhang_prob", "--overhangs")],
+)
 def test_adapt_refuses_an_augmentation_chance_that_is_not_a_probability(bad, field, option, tmp_path: Path):
     with pytest.raises(InputError, match="probability"):
         AdaptConfig(**{field: bad}).validate()

@@ -96,6 +96,7 @@ def test_export_then_segment_with_onnx_and_torch(trained, tmp_path):
         (["train", "{ds}", "--model", "fast", "--input-size", "64by48", "--out", "{tmp}/r"], "WIDTHxHEIGHT"),
         (["train", "{ds}", "--model", "fast", "--thin-weight", "0.5", "--out", "{tmp}/r"], "≥ 1, got 0.5"),
         (["train", "{ds}", "--model", "fast", "--poles", "1.5", "--out", "{tmp}/r"], "--poles"),
+        (["train", "{ds}", "--model", "fast", "--overhangs", "-1", "--out", "{tmp}/r"], "--overhangs"),
         (["evaluate", "{run}", "{tmp}/missing"], "dataset folder not found"),
         (["evaluate", "{tmp}/nope.pt", "{ds}"], "no such model"),
         (["evaluate", "init:vgg", "{ds}"], "unknown architecture"),

@@ -90,13 +90,23 @@ def test_a_poles_top_is_where_the_camera_sees_it():
     assert abs(top_cols.mean() - u_top) <= 1.0
 
 
-def test_a_base_is_labelled_from_its_near_rim_and_drawn_in_its_own_colour():
+# (0.8, 0.25): the rim's forward direction must be level; one tilted with the camera (round 24's
+# mend) put this near rim 23 rows too far
+@pytest.mark.parametrize("x, base_r", [(1.2, 0.15), (0.8, 0.15), (0.8, 0.25), (2.0, 0.22)])
+def test_a_base_is_labelled_from_its_near_rim_and_drawn_in_its_own_colour(x, base_r):
     image, label = _floor_frame()
-    base_r = 0.15
-    img, lab = draw_pole(image, label, _pole(1.2, 0.0, 0.024, base_r=base_r), GEOM)
-    (_, v_near), (u_l, _), (u_r, _) = _project(
-        np.array([[1.2 - base_r, 0.0, 0.0], [1.2, base_r, 0.0], [1.2, -base_r, 0.0]])
+    img, lab = draw_pole(image, label, _pole(x, 0.0, 0.024, base_r=base_r), GEOM)
+    (_, v_near) = _project(np.array([[x - base_r, 0.0, 0.0]]))[0]
+    # the silhouette's side columns: the widest of both rims' projected points (near points look wider)
+    ang = np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False)
+    rims = np.concatenate(
+        [
+            np.column_stack([x + base_r * np.cos(ang), base_r * np.sin(ang), np.full(ang.size, z)])
+            for z in (0.0, 0.03)
+        ]
     )
+    u_rim = _project(rims)[:, 0]
+    u_l, u_r = u_rim.min(), u_rim.max()
     c = round(CAM.cx)
     lowest_blocked = np.flatnonzero(lab[:, c] == 0).max()
     assert abs(lowest_blocked - v_near) <= 1.0

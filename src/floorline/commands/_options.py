@@ -75,6 +75,15 @@ squeeze_option = click.option(
     help="Probability of the horizontal-squeeze augmentation (objects drawn thinner); 0: off.",
 )
 
+overhangs_option = click.option(
+    "--overhangs",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Probability that a training frame gets 1-2 pasted rounded objects (ellipsoids) that overhang "
+    "their floor contact, with exact labels; 0: off.",
+)
+
 poles_option = click.option(
     "--poles",
     type=float,

@@ -7,7 +7,12 @@ from pathlib import Path
 
 import click
 
-from floorline.commands._options import poles_option, squeeze_option, thin_weight_option
+from floorline.commands._options import (
+    overhangs_option,
+    poles_option,
+    squeeze_option,
+    thin_weight_option,
+)
 
 
 @click.command()
@@ -45,6 +50,7 @@ from floorline.commands._options import poles_option, squeeze_option, thin_weigh
 @thin_weight_option
 @squeeze_option
 @poles_option
+@overhangs_option
 @click.option(
     "--holdout",
     type=float,
@@ -75,6 +81,7 @@ def adapt(
     thin_weight: float,
     squeeze: float,
     poles: float,
+    overhangs: float,
     holdout: float,
     rig_path: Path | None,
     threads: int,
@@ -100,6 +107,7 @@ def adapt(
         thin_weight=thin_weight,
         squeeze_prob=squeeze,
         pole_prob=poles,
+        overhang_prob=overhangs,
         holdout_fraction=holdout,
         threads=threads,
     )

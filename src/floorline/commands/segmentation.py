@@ -17,7 +17,12 @@ from pathlib import Path
 import click
 import numpy as np
 
-from floorline.commands._options import poles_option, squeeze_option, thin_weight_option
+from floorline.commands._options import (
+    overhangs_option,
+    poles_option,
+    squeeze_option,
+    thin_weight_option,
+)
 from floorline.errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -57,6 +62,7 @@ def _echo_json(obj: dict) -> None:
 @thin_weight_option
 @squeeze_option
 @poles_option
+@overhangs_option
 @click.option("--val-fraction", type=float, default=0.2, show_default=True, help="Train worlds held out.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option(
@@ -86,6 +92,7 @@ def train(
     thin_weight: float,
     squeeze: float,
     poles: float,
+    overhangs: float,
     val_fraction: float,
     seed: int,
     threads: int | None,
@@ -101,12 +108,15 @@ def train(
     train data-parallel (DDP: gloo on CPU, nccl with one GPU per process).
     """
     from floorline.segmentation.data import AugmentConfig
+    from floorline.segmentation.overhangs import OverhangConfig
     from floorline.segmentation.poles import PoleConfig
     from floorline.segmentation.train import TrainConfig, parse_size, resolve_device
     from floorline.segmentation.train import train as run_train
 
     if not 0.0 <= poles <= 1.0:  # named as the user typed it (the config would say poles.prob)
         raise InputError(f"must be a probability in [0, 1], got {poles}", field="--poles")
+    if not 0.0 <= overhangs <= 1.0:
+        raise InputError(f"must be a probability in [0, 1], got {overhangs}", field="--overhangs")
     config = TrainConfig(
         model=model_name.strip().lower(),
         width=width,
@@ -121,7 +131,11 @@ def train(
         val_fraction=val_fraction,
         threads=threads,
         device=device,
-        augment=None if no_augment else AugmentConfig(squeeze_prob=squeeze, poles=PoleConfig(prob=poles)),
+        augment=None
+        if no_augment
+        else AugmentConfig(
+            squeeze_prob=squeeze, poles=PoleConfig(prob=poles), overhangs=OverhangConfig(prob=overhangs)
+        ),
     )
     config.validate()  # an unknown model, bad number or missing GPU fails before the dataset is read
     resolve_device(config.device)
@@ -143,7 +157,7 @@ def train(
             "model_name": "model", "width": "width", "input_size": "input_size", "epochs": "epochs",
             "batch_size": "batch_size", "lr": "lr", "schedule": "schedule", "weight_decay": "weight_decay",
             "val_fraction": "val_fraction", "seed": "seed", "threads": "threads", "no_augment": "augment",
-            "squeeze": "augment", "poles": "augment",
+            "squeeze": "augment", "poles": "augment", "overhangs": "augment",
             "device": "device",
         }  # fmt: skip
         full = config.to_dict()

@@ -25,6 +25,7 @@ import torch
 from torch.utils.data import Dataset as TorchDataset
 
 from floorline.errors import InputError
+from floorline.segmentation.overhangs import OverhangConfig, paste_overhangs
 from floorline.segmentation.poles import FloorGeometry, PoleConfig, paste_poles
 
 IGNORE = 255
@@ -60,6 +61,10 @@ class AugmentConfig:
     # weak labels know a pole only where the scan plane meets it, and no training pole is below 3.6 cm.
     # Needs the camera's floor geometry (``SegmentationFrames`` takes it from the dataset's rig)
     poles: PoleConfig = field(default_factory=PoleConfig)
+    # rounded objects (ellipsoids) pasted on the floor with exact labels (off by default;
+    # ``segmentation.overhangs``): the floor seen beneath an object's bulge is not drivable, and the
+    # training worlds hold few objects that overhang their contact. Needs the floor geometry too
+    overhangs: OverhangConfig = field(default_factory=OverhangConfig)
 
     @classmethod
     def from_dict(cls, d: dict) -> AugmentConfig:
@@ -70,10 +75,18 @@ class AugmentConfig:
             d["poles"] = PoleConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in poles.items()})
         elif isinstance(poles, PoleConfig):
             d["poles"] = poles
+        over = d.pop("overhangs", None)
+        if isinstance(over, dict):
+            d["overhangs"] = OverhangConfig(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in over.items()}
+            )
+        elif isinstance(over, OverhangConfig):
+            d["overhangs"] = over
         return cls(**d)
 
     def validate(self) -> None:
         self.poles.validate()
+        self.overhangs.validate()
         for name in ("brightness", "contrast", "saturation"):
             v = getattr(self, name)
             if not 0.0 <= v < 1.0:
@@ -135,6 +148,13 @@ def augment(
         (pole_rng,) = rng.spawn(1)
         if pole_rng.uniform() < config.poles.prob:
             img, label, _ = paste_poles(img, label, pole_rng, floor, config.poles)
+    if config.overhangs.prob and floor is not None:
+        # its own child generator, spawned after the poles' one, for the same reason: turning this on
+        # leaves every other draw as it was. Pasted after the poles: each paste checks the label as it
+        # stands, so an ellipsoid goes only in front of whatever is drawn already, poles included
+        (over_rng,) = rng.spawn(1)
+        if over_rng.uniform() < config.overhangs.prob:
+            img, label, _ = paste_overhangs(img, label, over_rng, floor, config.overhangs)
     # every draw happens whether or not its step is active, so changing one range keeps the others
     gain, contrast, sat, hue_u, noise_u, blur_u, sigma_u, flip_u = rng.uniform(-1.0, 1.0, size=8)
     if config.brightness:

@@ -337,7 +337,7 @@ def _base_silhouette(
     """
     up = np.array(geometry.up())
     # the floor's forward direction in the optical frame: level, perpendicular to x
-    fwd = np.array([0.0, math.sin(geometry.tilt_rad), math.cos(geometry.tilt_rad)])
+    fwd = np.array([0.0, -math.sin(geometry.tilt_rad), math.cos(geometry.tilt_rad)])
     ang = np.linspace(0.0, 2.0 * math.pi, 180, endpoint=False)
     rim = np.asarray(foot)[None, :] + radius * (
         np.cos(ang)[:, None] * np.array([1.0, 0.0, 0.0])[None, :] + np.sin(ang)[:, None] * fwd[None, :]
