@@ -14,6 +14,8 @@
 #   THIN_WEIGHT=W  without FROM_SCRATCH: loss weight of thin foreground columns (default 1)
 #   POLES=P        without FROM_SCRATCH: probability of pasted thin poles per frame (default 0; see
 #                  segmentation/poles.py and the model card's round 19)
+#   OVERHANGS=P    without FROM_SCRATCH: probability of pasted ellipsoids that overhang their floor
+#                  contact, per frame (default 0; see segmentation/overhangs.py and the model card's round 24)
 #   WORKERS=N      worlds collected at once (default 2)
 #   FORCE=1        keep the candidate even where benchmarks/select_model.py's column rule rejects it
 #                  (round 19 decided by driving on train-split worlds instead; the model card says how)
@@ -30,6 +32,8 @@ REFRESH_EPOCHS=${REFRESH_EPOCHS:-3}
 THIN_WEIGHT=${THIN_WEIGHT:-1}
 # pasted thin poles with exact labels (segmentation.poles); 0: off
 POLES=${POLES:-0}
+# pasted ellipsoids that overhang their floor contact, with exact labels (segmentation.overhangs); 0: off
+OVERHANGS=${OVERHANGS:-0}
 # worlds collected at once (the dataset is the same for any number)
 WORKERS=${WORKERS:-2}
 mkdir -p "$WORK"
@@ -55,7 +59,8 @@ else
     # the training worlds exactly as `floorline train` would hold them out (val_fraction 0.2, seed 0)
     [ -f "$WORK/train320/frames.jsonl" ] || $PY scripts/split_dataset_worlds.py "$WORK/train" "$WORK/train320"
     [ -f "$WORK/refresh/model.onnx" ] || $FL adapt "$WORK/train320" --base "$BASE" --epochs "$REFRESH_EPOCHS" \
-        --holdout 0.1 --threads 2 --thin-weight "$THIN_WEIGHT" --poles "$POLES" --out "$WORK/refresh"
+        --holdout 0.1 --threads 2 --thin-weight "$THIN_WEIGHT" --poles "$POLES" \
+        --overhangs "$OVERHANGS" --out "$WORK/refresh"
     CANDIDATE="$WORK/refresh/model.onnx"
     HELD="$WORK/train320"
 fi

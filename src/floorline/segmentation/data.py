@@ -63,7 +63,9 @@ class AugmentConfig:
     poles: PoleConfig = field(default_factory=PoleConfig)
     # rounded objects (ellipsoids) pasted on the floor with exact labels (off by default;
     # ``segmentation.overhangs``): the floor seen beneath an object's bulge is not drivable, and the
-    # training worlds hold few objects that overhang their contact. Needs the floor geometry too
+    # training worlds hold few objects that overhang their contact. Needs the floor geometry too.
+    # Measured in round 24 (a 3-epoch refresh at 0.5, BENCHMARKS.md): false near obstacles +26 % on
+    # held-out train worlds, and it drove 11/24 against the bundled model's 15/24; not kept
     overhangs: OverhangConfig = field(default_factory=OverhangConfig)
 
     @classmethod

@@ -31,6 +31,10 @@ place is skipped.
 The floor it stands over is darkened towards its contact (a soft contact shadow). Pixels are sampled
 2×2 inside: the image is blended by coverage, and a column whose coverage never
 reaches ½ is ignored from its lowest touched row up, so neither class is taught on a sliver.
+
+Round 24 (BENCHMARKS.md) refreshed the bundled model with ``--overhangs 0.5``: fewer missed and more
+false near obstacles on held-out train-split worlds, and it drove worse there (11/24 arrivals
+against 15/24, false obstacles 6 against 2). It is off by default and the bundled model is unchanged.
 """
 
 from __future__ import annotations
