@@ -167,6 +167,9 @@ def test_a_contact_above_the_horizon_or_too_near_is_refused():
     image, label = _floor_frame()
     sky = Ellipsoid(100.0, 2.0, 0.2, 0.2, 0.2, 0.0, (0.0, -1.0, 0.0), np.zeros((H, W, 3)))
     assert draw_ellipsoid(image, label, sky, GEOM) is None
+    # a body that would reach within 0.1 m of the camera plane
+    assert draw_ellipsoid(image, label, _ellipsoid(0.45, 0.0, 0.4, 0.4, 0.4), GEOM) is None
+    assert draw_ellipsoid(image, label, _ellipsoid(1.5, 0.0, 0.4, 0.4, 0.4), GEOM) is not None
 
 
 @settings(max_examples=30, deadline=None)

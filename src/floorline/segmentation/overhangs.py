@@ -175,7 +175,7 @@ def draw_ellipsoid(
     under = np.isfinite(t_floor) & ((rel @ e[0] / ell.a_m) ** 2 + (rel @ e[1] / ell.b_m) ** 2 <= 1.0)
     nr, nc = r1 - r0 + 1, c1 - c0 + 1
     cover = hit.reshape(nr, _SUB, nc, _SUB).mean(axis=(1, 3))  # per pixel, 0..1
-    # pixel centres (the odd sub-sample grid has none, so use the coverage of each pixel)
+    # a pixel is blocked where at least half its samples meet the body or the floor beneath it
     blocked = (cover >= 0.5) | (under.reshape(nr, _SUB, nc, _SUB).mean(axis=(1, 3)) >= 0.5)
     touched = (cover > 0.0) | blocked
     cols = np.flatnonzero(touched.any(axis=0))
