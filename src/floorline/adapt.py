@@ -461,7 +461,7 @@ def adapt_site(
     settings_file = work / SETTINGS_NAME
     if settings_file.is_file():
         stored = json.loads(settings_file.read_text())
-        if stored != json.loads(json.dumps(settings)):
+        if not _same_settings(stored, settings):
             raise InputError(
                 "cannot resume: this run folder was started with other settings", path=settings_file
             )
@@ -604,6 +604,20 @@ def _base_segmenter(cfg: AdaptConfig, rig: RigConfig, work: Path) -> Any:
 
         export_onnx(load_base_model(cfg.base), path, (rig.camera.width, rig.camera.height))
     return OnnxSegmenter(path, threads=cfg.threads, name=cfg.base)
+
+
+def _same_settings(stored: dict[str, Any], settings: dict[str, Any]) -> bool:
+    """Whether a run folder's stored settings are ``settings``.
+
+    A setting added to ``AdaptConfig`` after the folder was written is missing from it. The folder was
+    made without it, which is that setting's default, so the missing key is read as its default: an
+    older run resumes unless the new setting is given another value.
+    """
+    filled = json.loads(json.dumps(stored))
+    if isinstance(filled.get("config"), dict):
+        for key, value in json.loads(json.dumps(asdict(AdaptConfig()))).items():
+            filled["config"].setdefault(key, value)
+    return bool(filled == json.loads(json.dumps(settings)))
 
 
 def _finetune_stage(

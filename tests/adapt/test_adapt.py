@@ -176,6 +176,14 @@ def test_interrupted_adapt_leaves_no_model_and_resumes(site_and_base, tmp_path: 
         adapt_site(site, out, config=cfg, progress=False)
     with pytest.raises(InputError, match="other settings"):
         adapt_site(site, out, config=replace(cfg, epochs=4), resume=True, progress=False)
+    # a folder written before a setting existed (round 24's --overhangs) resumes with its default,
+    # and refuses another value
+    settings_file = out / "work" / "adapt.json"
+    stored = json.loads(settings_file.read_text())
+    del stored["config"]["overhang_prob"]
+    settings_file.write_text(json.dumps(stored))
+    with pytest.raises(InputError, match="other settings"):
+        adapt_site(site, out, config=replace(cfg, overhang_prob=0.5), resume=True, progress=False)
     report = adapt_site(site, out, config=cfg, resume=True, progress=False)
     assert [h["epoch"] for h in report.finetune["history"]] == [1, 2, 3]
     assert (out / "model.pt").is_file() and (out / "report.json").is_file()
