@@ -29,8 +29,10 @@ ellipsoid's far edge (nothing nearer, and no ignored pixel, in that column). One
 place is skipped.
 
 The floor it stands over is darkened towards its contact (a soft contact shadow). Pixels are sampled
-2×2 inside: the image is blended by coverage, and a column whose coverage never
-reaches ½ is ignored from its lowest touched row up, so neither class is taught on a sliver.
+2×2 inside: the image is blended by coverage, and a pixel is blocked where at least half its samples
+meet the body or the floor beneath it. A touched column with no blocked pixel is ignored from its
+lowest touched row up, and so are the touched rows below a column's lowest blocked one, so neither
+class is taught on a sliver.
 
 Round 24 (BENCHMARKS.md) refreshed the bundled model with ``--overhangs 0.5``: fewer missed and more
 false near obstacles on held-out train-split worlds, and it drove worse there (11/24 arrivals
