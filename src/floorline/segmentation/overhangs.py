@@ -48,7 +48,7 @@ import numpy as np
 
 from floorline.errors import InputError
 from floorline.geometry.camera import floor_point_tilted_camera
-from floorline.segmentation.poles import IGNORE, FloorGeometry
+from floorline.segmentation.poles import IGNORE, FloorGeometry, contact_pixel
 
 _SUB = 2  # sub-samples per pixel along each axis
 _MIN_DEPTH_M = 0.1  # the whole ellipsoid must lie this far in front of the camera plane
@@ -174,7 +174,8 @@ def draw_ellipsoid(
         t_floor = np.where(ud < 0.0, -geometry.height_m / ud, np.inf)
     rel = d * np.where(np.isfinite(t_floor), t_floor, 0.0)[..., None] - foot
     e = m[:2] * np.array([[ell.a_m], [ell.b_m]])  # e1, e2 (unit)
-    under = np.isfinite(t_floor) & ((rel @ e[0] / ell.a_m) ** 2 + (rel @ e[1] / ell.b_m) ** 2 <= 1.0)
+    q = (rel @ e[0] / ell.a_m) ** 2 + (rel @ e[1] / ell.b_m) ** 2  # ≤ 1 inside the floor ellipse
+    under = np.isfinite(t_floor) & (q <= 1.0)
     nr, nc = r1 - r0 + 1, c1 - c0 + 1
     cover = hit.reshape(nr, _SUB, nc, _SUB).mean(axis=(1, 3))  # per pixel, 0..1
     # a pixel is blocked where at least half its samples meet the body or the floor beneath it
@@ -197,8 +198,7 @@ def draw_ellipsoid(
     img = image.astype(np.float32, copy=True)
     # a contact shadow on the floor it stands over (ambient occlusion: darkest at the contact), so the
     # floor beneath the bulge looks like the floor beneath a real object, not like a decal
-    rho2 = np.clip((rel @ e[0] / ell.a_m) ** 2 + (rel @ e[1] / ell.b_m) ** 2, 0.0, 1.0)
-    dark = np.where(under & ~hit, 0.5 * (1.0 - rho2), 0.0).reshape(nr, _SUB, nc, _SUB).mean(axis=(1, 3))
+    dark = np.where(under & ~hit, 0.5 * (1.0 - q), 0.0).reshape(nr, _SUB, nc, _SUB).mean(axis=(1, 3))
     img[r0 : r1 + 1, c0 : c1 + 1] *= (1.0 - dark)[..., None].astype(np.float32)
     a = cover[..., None]
     rgb = ell.rgb[r0 : r1 + 1, c0 : c1 + 1]
@@ -289,12 +289,10 @@ def paste_overhangs(
             rgb = np.roll(image.astype(np.float64), (-r0, -c0), axis=(0, 1))
         else:
             rgb = np.broadcast_to(rng.uniform(0.0, 1.0, size=3), (h, w, 3)).astype(np.float64)
-        u = u_foot * (w - 1)
-        free = np.flatnonzero(lab[:, round(u)] == 1)
-        if free.size == 0:
+        at = contact_pixel(lab, u_foot, v_u)
+        if at is None:
             continue
-        v = float(free[0] + v_u * (h - 1 - free[0]))
-        ell = Ellipsoid(u, v, float(a), float(b), c, yaw, (float(lv[0]), float(lv[1]), float(lv[2])), rgb)
+        ell = Ellipsoid(*at, float(a), float(b), c, yaw, (float(lv[0]), float(lv[1]), float(lv[2])), rgb)
         out = draw_ellipsoid(img, lab, ell, geometry)
         if out is not None:
             img, lab = out

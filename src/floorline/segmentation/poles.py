@@ -154,6 +154,19 @@ def _appearance(
     return np.broadcast_to(rng.uniform(0.0, 1.0, size=3), (rows, cols, 3)).astype(np.float64)
 
 
+def contact_pixel(label: np.ndarray, u_frac: float, v_frac: float) -> tuple[float, float] | None:
+    """A floor contact for a pasted object: column ``u_frac`` of the width, and ``v_frac`` of the way
+    from that column's first drivable row down to the bottom row; None where the column has no
+    drivable pixel. Both fractions in [0, 1] (drawn by the caller, so a refused place costs the same
+    draws as a pasted one)."""
+    h, w = label.shape
+    u = u_frac * (w - 1)
+    free = np.flatnonzero(label[:, round(u)] == 1)
+    if free.size == 0:
+        return None
+    return u, float(free[0] + v_frac * (h - 1 - free[0]))
+
+
 def _free_at(label: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> bool:
     """Whether every listed column is drivable at its listed row and at every row below it.
 
@@ -204,7 +217,7 @@ def paste_poles(
         (image, label, pasted): copies with the poles drawn and labelled (:func:`draw_pole`), and how
         many were pasted. A pole's contact is drawn on a drivable pixel of a random column.
     """
-    h, w = label.shape
+    h = label.shape[0]
     img = image.astype(np.float32, copy=True)
     lab = label.copy()
     n = int(rng.integers(config.count[0], config.count[1] + 1))
@@ -220,12 +233,10 @@ def paste_poles(
         light = float(rng.uniform(-1.0, 1.0))
         rgb_rows = _appearance(rng, image, h, 1, config.texture_prob)[:, 0]
         base_rgb = _appearance(rng, image, 1, 1, 0.0)[0, 0]
-        u = u_foot * (w - 1)
-        free = np.flatnonzero(lab[:, round(u)] == 1)
-        if free.size == 0:
+        at = contact_pixel(lab, u_foot, v_u)
+        if at is None:
             continue
-        v = float(free[0] + v_u * (h - 1 - free[0]))
-        pole = Pole(u, v, d, height, base_r if with_base else 0.0, base_t, light, rgb_rows, base_rgb)
+        pole = Pole(*at, d, height, base_r if with_base else 0.0, base_t, light, rgb_rows, base_rgb)
         out = draw_pole(img, lab, pole, geometry)
         if out is not None:
             img, lab = out
