@@ -7,7 +7,13 @@ to the lowest block bottom in that column, or to the horizon.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from floorline.geometry.camera import PinholeCamera, project_world
+from floorline.geometry.transforms import T_base_optical
+from floorline.segmentation.poles import FloorGeometry
 
 
 def scene(
@@ -112,3 +118,28 @@ def write_dataset(
                     )
                 )
     return path
+
+
+# --- the training camera over a flat floor, for the pasted-object tests (poles, overhangs) --------
+
+W, H = 320, 240
+CAM = PinholeCamera.from_fov(W, H, math.radians(80.0))
+HEIGHT, TILT = 0.4, math.radians(20.0)
+GEOM = FloorGeometry(CAM, HEIGHT, TILT)
+T_BO = T_base_optical(HEIGHT, TILT)
+
+
+def project_base(points_base: np.ndarray) -> np.ndarray:
+    """Pixels of base_link points (x forward, y left, z up), by the geometry module's own transform."""
+    uv, ok = project_world(CAM, T_BO, points_base)
+    assert ok.all()
+    return uv
+
+
+def floor_frame() -> tuple[np.ndarray, np.ndarray]:
+    """A grey W×H frame whose floor is drivable below the horizon and non-drivable above it."""
+    horizon = math.ceil(CAM.cy - CAM.fy * math.tan(TILT))
+    image = np.full((H, W, 3), 0.5, np.float32)
+    label = np.zeros((H, W), np.uint8)
+    label[horizon + 1 :] = 1
+    return image, label

@@ -11,37 +11,14 @@ import numpy as np
 import pytest
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
-from seg_synthetic import scene
+from seg_synthetic import CAM, GEOM, H, W, floor_frame, scene
+from seg_synthetic import project_base as _project
 
 from floorline.errors import InputError
-from floorline.geometry.camera import PinholeCamera, project_world
-from floorline.geometry.transforms import T_base_optical
 from floorline.segmentation.data import AugmentConfig, augment
 from floorline.segmentation.overhangs import Ellipsoid, OverhangConfig, draw_ellipsoid, paste_overhangs
-from floorline.segmentation.poles import FloorGeometry
 
-W, H = 320, 240
-CAM = PinholeCamera.from_fov(W, H, math.radians(80.0))
-HEIGHT, TILT = 0.4, math.radians(20.0)
-GEOM = FloorGeometry(CAM, HEIGHT, TILT)
-T_BO = T_base_optical(HEIGHT, TILT)
 RED = np.array([1.0, 0.0, 0.0])
-
-
-def _project(points_base: np.ndarray) -> np.ndarray:
-    """Pixels of base_link points (x forward, y left, z up), by the geometry module's own transform."""
-    uv, ok = project_world(CAM, T_BO, points_base)
-    assert ok.all()
-    return uv
-
-
-def _floor_frame() -> tuple[np.ndarray, np.ndarray]:
-    """A grey frame whose floor is drivable below the horizon and non-drivable above it."""
-    horizon = math.ceil(CAM.cy - CAM.fy * math.tan(TILT))
-    image = np.full((H, W, 3), 0.5, np.float32)
-    label = np.zeros((H, W), np.uint8)
-    label[horizon + 1 :] = 1
-    return image, label
 
 
 def _ellipsoid(x: float, y: float, a: float, b: float, c: float, yaw: float = 0.0) -> Ellipsoid:
@@ -77,7 +54,7 @@ def _footprint(x, y, a, b, yaw, n=150_000, seed=1) -> np.ndarray:
 
 @pytest.mark.parametrize("x, r", [(1.0, 0.15), (1.5, 0.2), (2.5, 0.3)])
 def test_a_balls_label_reaches_the_floor_seen_beneath_its_bulge(x, r):
-    image, label = _floor_frame()
+    image, label = floor_frame()
     out = draw_ellipsoid(image, label, _ellipsoid(x, 0.0, r, r, r), GEOM)
     assert out is not None
     img, lab = out
@@ -109,7 +86,7 @@ def test_a_balls_label_reaches_the_floor_seen_beneath_its_bulge(x, r):
     yaw=st.floats(-math.pi, math.pi),
 )
 def test_the_silhouette_and_the_blocked_floor_match_projected_points(x, y, a, b, c, yaw):
-    image, label = _floor_frame()
+    image, label = floor_frame()
     out = draw_ellipsoid(image, label, _ellipsoid(x, y, a, b, c, yaw), GEOM)
     uv_s = _project(_surface(x, y, a, b, c, yaw))
     if out is None:
@@ -159,7 +136,7 @@ def test_the_silhouette_and_the_blocked_floor_match_projected_points(x, y, a, b,
 
 
 def test_an_ellipsoid_behind_a_nearer_obstacle_is_not_drawn_and_one_in_front_is():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     (u, v) = _project(np.array([[2.0, 0.0, 0.0]]))[0]
     nearer = label.copy()
     nearer[: int(v) + 10, int(u) - 10 : int(u) + 10] = 0  # an object whose contact is nearer than 2 m
@@ -174,7 +151,7 @@ def test_an_ellipsoid_behind_a_nearer_obstacle_is_not_drawn_and_one_in_front_is(
 
 
 def test_a_contact_above_the_horizon_or_too_near_is_refused():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     sky = Ellipsoid(100.0, 2.0, 0.2, 0.2, 0.2, 0.0, (0.0, -1.0, 0.0), np.zeros((H, W, 3)))
     assert draw_ellipsoid(image, label, sky, GEOM) is None
     # a body that would reach within 0.1 m of the camera plane
@@ -200,7 +177,7 @@ def test_pasting_keeps_every_column_top_down_and_only_adds_obstacles(seed):
 
 
 def test_pasting_adds_objects_on_an_open_floor():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     total = 0
     for seed in range(10):
         _, lab, n = paste_overhangs(image, label, np.random.default_rng(seed), GEOM, OverhangConfig(prob=1.0))

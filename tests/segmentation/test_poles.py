@@ -9,35 +9,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from seg_synthetic import scene
+from seg_synthetic import CAM, GEOM, H, W, floor_frame, scene
+from seg_synthetic import project_base as _project
 
 from floorline.errors import InputError
-from floorline.geometry.camera import PinholeCamera, project_world
-from floorline.geometry.transforms import T_base_optical
 from floorline.segmentation.data import AugmentConfig, augment
-from floorline.segmentation.poles import FloorGeometry, Pole, PoleConfig, draw_pole, paste_poles
-
-W, H = 320, 240
-CAM = PinholeCamera.from_fov(W, H, math.radians(80.0))
-HEIGHT, TILT = 0.4, math.radians(20.0)
-GEOM = FloorGeometry(CAM, HEIGHT, TILT)
-T_BO = T_base_optical(HEIGHT, TILT)
-
-
-def _project(points_base: np.ndarray) -> np.ndarray:
-    """Pixels of base_link points (x forward, y left, z up), by the geometry module's own transform."""
-    uv, ok = project_world(CAM, T_BO, points_base)
-    assert ok.all()
-    return uv
-
-
-def _floor_frame() -> tuple[np.ndarray, np.ndarray]:
-    """A grey frame whose floor is drivable below the horizon and non-drivable above it."""
-    horizon = math.ceil(CAM.cy - CAM.fy * math.tan(TILT))
-    image = np.full((H, W, 3), 0.5, np.float32)
-    label = np.zeros((H, W), np.uint8)
-    label[horizon + 1 :] = 1
-    return image, label
+from floorline.segmentation.poles import Pole, PoleConfig, draw_pole, paste_poles
 
 
 def _pole(x: float, y: float, d: float, height: float = 1.5, base_r: float = 0.0) -> Pole:
@@ -50,7 +27,7 @@ def _pole(x: float, y: float, d: float, height: float = 1.5, base_r: float = 0.0
 
 @pytest.mark.parametrize("x, d", [(1.0, 0.024), (2.0, 0.024), (1.5, 0.05), (3.0, 0.012)])
 def test_a_pole_is_as_wide_as_its_projection_and_labelled_from_its_contact_up(x, d):
-    image, label = _floor_frame()
+    image, label = floor_frame()
     out = draw_pole(image, label, _pole(x, 0.0, d), GEOM)
     assert out is not None
     img, lab = out
@@ -78,7 +55,7 @@ def test_a_pole_is_as_wide_as_its_projection_and_labelled_from_its_contact_up(x,
 
 
 def test_a_poles_top_is_where_the_camera_sees_it():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     # a short pole 2 m ahead, 0.6 m tall: its top lies inside the frame
     img, _ = draw_pole(image, label, _pole(2.0, 0.3, 0.05, height=0.6), GEOM)
     (u_top, v_top), (_, v_foot) = _project(np.array([[2.0, 0.3, 0.6], [2.0, 0.3, 0.0]]))
@@ -94,7 +71,7 @@ def test_a_poles_top_is_where_the_camera_sees_it():
 # mend) put this near rim 23 rows too far
 @pytest.mark.parametrize("x, base_r", [(1.2, 0.15), (0.8, 0.15), (0.8, 0.25), (2.0, 0.22)])
 def test_a_base_is_labelled_from_its_near_rim_and_drawn_in_its_own_colour(x, base_r):
-    image, label = _floor_frame()
+    image, label = floor_frame()
     img, lab = draw_pole(image, label, _pole(x, 0.0, 0.024, base_r=base_r), GEOM)
     (_, v_near) = _project(np.array([[x - base_r, 0.0, 0.0]]))[0]
     # the silhouette's side columns: the widest of both rims' projected points (near points look wider)
@@ -119,14 +96,14 @@ def test_a_base_is_labelled_from_its_near_rim_and_drawn_in_its_own_colour(x, bas
 
 
 def test_a_pole_behind_a_nearer_obstacle_is_not_drawn():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     (u, v) = _project(np.array([[2.0, 0.0, 0.0]]))[0]
     label[int(v) + 20 :, int(u) - 10 : int(u) + 10] = 0  # something nearer, below the contact row
     assert draw_pole(image, label, _pole(2.0, 0.0, 0.03), GEOM) is None
 
 
 def test_a_contact_above_the_horizon_is_refused():
-    image, label = _floor_frame()
+    image, label = floor_frame()
     pole = Pole(100.0, 2.0, 0.03, 1.0, 0.0, 0.03, 0.0, np.zeros((H, 3)), np.zeros(3))
     assert draw_pole(image, label, pole, GEOM) is None
 
