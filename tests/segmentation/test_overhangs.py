@@ -9,7 +9,7 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 from seg_synthetic import CAM, GEOM, H, W, floor_frame, scene
 from seg_synthetic import project_base as _project
@@ -41,15 +41,16 @@ def _surface(x, y, a, b, c, yaw, n=300_000, seed=0) -> np.ndarray:
     )
 
 
-def _footprint(x, y, a, b, yaw, n=150_000, seed=1) -> np.ndarray:
-    """Points filling the floor ellipse beneath the widest section (base_link, z = 0)."""
-    rng = np.random.default_rng(seed)
-    r = np.sqrt(rng.uniform(0, 1, n))
-    t = rng.uniform(0, 2 * np.pi, n)
+def _outline(x, y, a, b, yaw, n=40_000) -> np.ndarray:
+    """Points on the outline of the floor ellipse beneath the widest section (base_link, z = 0). The
+    floor ellipse projects to a convex region, so a column's lowest row inside it lies on this outline;
+    sampling the outline densely (not the filled ellipse, whose points thin out at the near edge, where
+    perspective magnifies the floor) gives that row to a small fraction of a pixel."""
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     right, fwd = np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, 0.0])
     e1 = math.cos(yaw) * right + math.sin(yaw) * fwd
     e2 = -math.sin(yaw) * right + math.cos(yaw) * fwd
-    return np.array([x, y, 0.0]) + (a * r * np.cos(t))[:, None] * e1 + (b * r * np.sin(t))[:, None] * e2
+    return np.array([x, y, 0.0]) + (a * np.cos(t))[:, None] * e1 + (b * np.sin(t))[:, None] * e2
 
 
 @pytest.mark.parametrize("x, r", [(1.0, 0.15), (1.5, 0.2), (2.5, 0.3)])
@@ -85,6 +86,8 @@ def test_a_balls_label_reaches_the_floor_seen_beneath_its_bulge(x, r):
     c=st.floats(0.1, 0.35),
     yaw=st.floats(-math.pi, math.pi),
 )
+# found by CI: near, flat floor edge; the filled-ellipse truth read it 2.9 px short
+@example(x=0.91, y=0.0777, a=0.3255, b=0.3467, c=0.1558, yaw=0.93)
 def test_the_silhouette_and_the_blocked_floor_match_projected_points(x, y, a, b, c, yaw):
     image, label = floor_frame()
     out = draw_ellipsoid(image, label, _ellipsoid(x, y, a, b, c, yaw), GEOM)
@@ -94,7 +97,7 @@ def test_the_silhouette_and_the_blocked_floor_match_projected_points(x, y, a, b,
         assert uv_s[:, 0].min() < 0 or uv_s[:, 0].max() > W - 1 or uv_s[:, 1].max() > H - 1
         return
     img, lab = out
-    uv_f = _project(_footprint(x, y, a, b, yaw))
+    uv_f = _project(_outline(x, y, a, b, yaw))
     # the grey floor keeps R = G (its contact shadow too), so R − G = coverage × shading (≥ 0.35):
     # any pixel with one of its four samples on the body reads above 0.05
     red = (img[..., 0] - img[..., 1]) > 0.05
@@ -126,9 +129,9 @@ def test_the_silhouette_and_the_blocked_floor_match_projected_points(x, y, a, b,
         truth = max(hi, uv_f[f, 1].max() if f.any() else -1)
         blocked = np.flatnonzero(lab[:, col] == 0).max()
         # the label blocks a pixel when 2 of its 4 samples (±¼ px) are inside, the truth reads the
-        # column's centre: on a sloped edge they part by a fraction of the slope (300 random cases
-        # off-line: at most 1.94 px)
-        assert abs(blocked - min(truth, H - 1)) <= 2.5
+        # column's centre on the outline (400 random cases off-line, a third of them within 1.1 m:
+        # at most 1.09 px)
+        assert abs(blocked - min(truth, H - 1)) <= 1.5
     # every column stays top-down: nothing drivable above a non-drivable pixel
     for col in range(W):
         zeros = np.flatnonzero(lab[:, col] == 0)
