@@ -55,6 +55,15 @@ def widest_radius(clearance: np.ndarray, start: tuple[int, int], goal: tuple[int
     return lo
 
 
+def _cell(p: object, origin: tuple[float, float], res: float, shape: tuple[int, int]) -> tuple[int, int]:
+    """The (row, col) of the grid cell holding world point ``p`` (m), clipped to the grid."""
+    x, y = np.asarray(p, dtype=float)[:2]
+    return (
+        int(np.clip((y - origin[1]) // res, 0, shape[0] - 1)),
+        int(np.clip((x - origin[0]) // res, 0, shape[1] - 1)),
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seed", type=int, required=True)
@@ -73,7 +82,9 @@ def main() -> None:
     from floorline.worlds.generator import generate_world
 
     rig = RigConfig()
-    specs = episode_specs(a.episodes, a.seed, ["lidar"], None, 120.0, None, tuple(a.styles.split(",")), a.split)
+    specs = episode_specs(
+        a.episodes, a.seed, ["lidar"], None, 120.0, None, tuple(a.styles.split(",")), a.split
+    )
     outcomes: dict[str, dict[str, str]] = defaultdict(dict)
     if a.episodes_jsonl:
         for line in a.episodes_jsonl.read_text().splitlines():
@@ -88,12 +99,12 @@ def main() -> None:
         res = a.resolution
         nx, ny = max(2, math.ceil((x1 - x0) / res)), max(2, math.ceil((y1 - y0) / res))
         gx, gy = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y0 + (np.arange(ny) + 0.5) * res)
-        clear = sim.clearance_many(np.column_stack([gx.ravel(), gy.ravel()]), include_hidden=True).reshape(ny, nx)
+        clear = sim.clearance_many(np.column_stack([gx.ravel(), gy.ravel()]), include_hidden=True).reshape(
+            ny, nx
+        )
 
-        def cell(p: np.ndarray) -> tuple[int, int]:
-            return (int(np.clip((p[1] - y0) // res, 0, ny - 1)), int(np.clip((p[0] - x0) // res, 0, nx - 1)))
-
-        r = widest_radius(clear, cell(np.asarray(world.start[:2])), cell(np.asarray(world.goal[:2])), a.tol)
+        start, goal = (_cell(p, (x0, y0), res, (ny, nx)) for p in (world.start[:2], world.goal[:2]))
+        r = widest_radius(clear, start, goal, a.tol)
         rows.append({"world": world.name, "style": spec.style, "widest_radius_m": round(r, 3),
                      "outcomes": outcomes.get(world.name, {})})  # fmt: skip
         print(f"{world.name:24s} {r:6.3f}  {rows[-1]['outcomes']}", flush=True)
