@@ -120,6 +120,12 @@ SWEEPS = {
     # together) with no more collisions in total
     "r23": (("round 22", {}),
             ("route check", {"replanner": {"check_route": True}})),
+    # round 25: the same route check for the camera (``model``), which round 23 left at its base (off)
+    # without driving it. Rule, written before this sweep ran, as round 23's first (a correctness
+    # fix, not a tuning): over 24 fresh train worlds the check is adopted for ``model`` when it wins
+    # at least as many worlds as it loses with no more collisions; a tie adopts it
+    "r25": (("round 24", {}),
+            ("camera route check", {"camera": {"check_route": True}})),
 }  # fmt: skip
 
 
