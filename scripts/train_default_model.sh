@@ -21,6 +21,9 @@
 #                  (round 19 decided by driving on train-split worlds instead; the model card says how)
 #
 # Round 19's bundled model: POLES=0.5 BASE=default FORCE=1 scripts/train_default_model.sh data/r19
+# Round 25's bundled model, a refresh of round 19's (BASE=default now names round 25's own):
+#   git show 947e51f:src/floorline/assets/default_model.onnx > r19.onnx
+#   OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx scripts/train_default_model.sh data/r24
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
