@@ -126,6 +126,17 @@ SWEEPS = {
     # at least as many worlds as it loses with no more collisions; a tie adopts it
     "r25": (("round 24", {}),
             ("camera route check", {"camera": {"check_route": True}})),
+    # round 26: the camera's preferred buffer (``StackConfig.preferred_buffer_m``, the clearance the
+    # local plan keeps beyond the robot radius where there is room; the bounds still narrow to the
+    # lethal radius in gaps). Probed on round 25's train-split drives (diagnose_pole_hits.py,
+    # home-train-12329 and office-train-12308): the network had mapped the coat stand's pole (a
+    # credible cell within 4 cm of its centre), the cluster held too many cells to count as thin, so
+    # it was not padded, and the plan kept the 0.2 m buffer, 0.42-0.45 m from the pole, while the
+    # base reaches 0.20-0.25 m from it (a pedestal's up to 0.28 m). 0.3 m clears the widest base in
+    # the train kinds where there is room. Rule, written before this sweep ran (round 22's): adopted
+    # for ``model`` when it wins more worlds than it loses with no more collisions
+    "r26": (("round 25", {}),
+            ("buffer 0.3 m", {"stack": {"preferred_buffer_m": 0.3}})),
 }  # fmt: skip
 
 

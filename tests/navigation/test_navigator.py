@@ -216,3 +216,34 @@ def test_a_sensor_may_set_its_path_qp_solver_and_a_callers_planner_wins() -> Non
     camera.qp_solver = "cvxpy"
     with pytest.raises(PlanningInputError, match="qp_solver"):
         camera.planner_config(LocalPlannerConfig())
+
+
+def test_a_sensor_may_set_its_preferred_buffer_and_a_callers_buffer_wins() -> None:
+    """``Perception.preferred_buffer_m`` reaches the local planner's bounds through the episode
+    runner; without one the stack keeps ``DEFAULT_PREFERRED_BUFFER_M``; a caller's
+    ``StackConfig.preferred_buffer_m`` wins over the sensor's; a bad value is refused by name."""
+    from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
+    from floorline.navigation.errors import NavigationInputError
+    from floorline.navigation.stack import DEFAULT_PREFERRED_BUFFER_M, StackConfig
+    from floorline.perception.modes import make_perception
+    from floorline.rig import RigConfig
+    from floorline.worlds.generator import generate_world
+
+    rig = RigConfig()
+    world = generate_world("office", 5, "train")
+    lidar = make_perception("lidar", rig)
+    assert lidar.preferred_buffer_m is None
+    assert EpisodeRunner(world, rig, lidar).stack.planner_config.buffer == DEFAULT_PREFERRED_BUFFER_M
+    camera = make_perception("classic", rig)
+    assert camera.preferred_buffer_m is not None  # the camera segmenters set their own (round 26)
+    assert EpisodeRunner(world, rig, camera).stack.planner_config.buffer == camera.preferred_buffer_m
+    camera.preferred_buffer_m = 0.35
+    runner = EpisodeRunner(world, rig, camera)
+    assert runner.stack.planner_config.buffer == 0.35
+    runner.stack.step(None, np.asarray(world.start, float), 0.0)
+    assert runner.stack.planner.config.buffer == 0.35  # the planner that plans is built from it
+    given = EpisodeConfig(stack=StackConfig(preferred_buffer_m=0.1))
+    assert EpisodeRunner(world, rig, camera, config=given).stack.planner_config.buffer == 0.1
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(NavigationInputError, match="preferred_buffer_m"):
+            StackConfig(preferred_buffer_m=bad)

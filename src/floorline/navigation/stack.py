@@ -52,6 +52,10 @@ from floorline.rig import RigConfig
 #: The recovery cause of a costmap without a route to the goal.
 NO_ROUTE = "no route to the goal on the costmap"
 
+#: The local plan's preferred buffer beyond the robot radius (m) where neither the caller nor the
+#: sensor names one: round 3's choice on train-split worlds (BENCHMARKS.md).
+DEFAULT_PREFERRED_BUFFER_M = 0.2
+
 
 @dataclass(frozen=True)
 class StackConfig:
@@ -65,7 +69,9 @@ class StackConfig:
         replan_period_s: at most one costmap replan per this period (s): Nav2's 1 Hz.
         lookahead_m: the reference is "blocked" when a lethal cell lies on it within this (m).
         preferred_buffer_m: clearance the local plan keeps beyond the robot radius where there is
-            room (m); in gaps it narrows to the costmap's lethal margin. Chosen on train-split worlds.
+            room (m); in gaps it narrows to the costmap's lethal margin. None: the sensor's
+            (``Perception.preferred_buffer_m``, set by the episode runner), else
+            ``DEFAULT_PREFERRED_BUFFER_M``. Chosen on train-split worlds.
         escape_ahead_m: the stretch of the tracked path (m) whose clearance the speed regulation may
             use instead of the robot's own, when that stretch leads away (``_regulation_clearance``).
         escape_speed_mps: when even that stretch is inside the stop distance but leads away (no
@@ -99,7 +105,7 @@ class StackConfig:
     blocked_cycles_to_replan: int = 3
     replan_period_s: float = 1.0
     lookahead_m: float = 4.0
-    preferred_buffer_m: float = 0.2
+    preferred_buffer_m: float | None = None
     escape_ahead_m: float = 0.3
     escape_speed_mps: float = 0.1
     rotate_engage_rad: float = math.pi
@@ -113,6 +119,11 @@ class StackConfig:
     controller: LQRConfig | None = None
 
     def __post_init__(self) -> None:
+        b = self.preferred_buffer_m
+        if b is not None and not (math.isfinite(b) and b >= 0):
+            raise NavigationInputError(
+                f"must be a finite number >= 0 or None, got {b!r}", field="stack.preferred_buffer_m"
+            )
         for name in ("escape_ahead_m", "escape_speed_mps"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -132,7 +143,8 @@ def default_planner_config(cfg: StackConfig, radius_m: float, lethal_margin_m: f
     """The local planner's settings the stack derives when ``cfg.planner`` is None: the robot's
     radius (m), the preferred buffer beyond it (m) and the costmap's lethal margin (m), to which the
     lateral bounds narrow in gaps."""
-    return LocalPlannerConfig(radius=radius_m, buffer=cfg.preferred_buffer_m, margin=lethal_margin_m)
+    buffer = DEFAULT_PREFERRED_BUFFER_M if cfg.preferred_buffer_m is None else cfg.preferred_buffer_m
+    return LocalPlannerConfig(radius=radius_m, buffer=buffer, margin=lethal_margin_m)
 
 
 @dataclass(frozen=True)

@@ -129,6 +129,10 @@ class Perception(abc.ABC):
     #: The local planner's path-QP solver for this sensor (``LocalPlannerConfig.qp_solver``: ``osqp``
     #: or ``daqp``); None keeps the planner's default (``osqp``).
     qp_solver: str | None = None
+    #: The local plan's preferred buffer beyond the robot radius for this sensor (m,
+    #: ``StackConfig.preferred_buffer_m``; the bounds still narrow to the lethal radius in gaps);
+    #: None keeps the stack's (0.2 m). A caller's ``StackConfig.preferred_buffer_m`` wins.
+    preferred_buffer_m: float | None = None
     #: The first clearing recovery of a streak keeps this sensor's cells at or above this log-odds
     #: (``RecoveryConfig.clear_keep_logodds``); None: it forgets every cell beyond 1 m, as Nav2's
     #: ClearCostmapExceptRegion does.
@@ -281,6 +285,17 @@ class SegmenterPerception(Perception):
     #: padding poles to 0.28 m instead won 2 and lost 4. The ``classic`` segmenter takes the same
     #: setting without a sweep.
     k_hit = 0.8
+    #: A wider preferred buffer where there is room (the bounds still narrow to the lethal radius in
+    #: gaps). Probed on round 25's train-split drives (``benchmarks/diagnose_pole_hits.py``,
+    #: home-train-12329, office-train-12308): the network had mapped a coat stand's pole (a credible
+    #: cell within 4 cm of its centre) in a cluster too big to count as thin, so unpadded, and the plan
+    #: kept 0.42-0.45 m from it while the base reaches 0.20-0.25 m from the pole (a pedestal's up to
+    #: 0.28 m, a ball's bulge its radius from the contact the camera maps). Chosen on 24 train-split
+    #: worlds (``benchmarks/choose_stack.py --sweep r26``, seeds 12360-12383, rule written first: wins
+    #: more worlds than it loses with no more collisions): 0.3 m reached 19/24 with 3 collisions
+    #: against 15/24 with 6 for the stack's 0.2 m (won 5, lost 1). The ``classic`` segmenter takes the
+    #: same setting without a sweep.
+    preferred_buffer_m = 0.3
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
