@@ -289,12 +289,13 @@ class SegmenterPerception(Perception):
     #: gaps). Probed on round 25's train-split drives (``benchmarks/diagnose_pole_hits.py``,
     #: home-train-12329, office-train-12308): the network had mapped a coat stand's pole (a credible
     #: cell within 4 cm of its centre) in a cluster too big to count as thin, so unpadded, and the plan
-    #: kept 0.42-0.45 m from it while the base reaches 0.20-0.25 m from the pole (a pedestal's up to
-    #: 0.28 m, a ball's bulge its radius from the contact the camera maps). Chosen on 24 train-split
-    #: worlds (``benchmarks/choose_stack.py --sweep r26``, seeds 12360-12383, rule written first: wins
-    #: more worlds than it loses with no more collisions): 0.3 m reached 19/24 with 3 collisions
-    #: against 15/24 with 6 for the stack's 0.2 m (won 5, lost 1). The ``classic`` segmenter takes the
-    #: same setting without a sweep.
+    #: kept about radius + buffer = 0.4 m from it (0.41-0.48 m over home-train-12329's last 3 s)
+    #: while the base reaches 0.20-0.25 m from the pole (a pedestal's up to 0.28 m, a ball's bulge
+    #: its radius from the contact the camera maps). Chosen on 24 train-split worlds
+    #: (``benchmarks/choose_stack.py --sweep r26``, seeds 12360-12383, rule written first: wins more
+    #: worlds than it loses with no more collisions): 0.3 m reached 19/24 with 3 collisions against
+    #: 15/24 with 6 for the stack's 0.2 m (won 5, lost 1). The ``classic`` segmenter takes the same
+    #: setting without a sweep.
     preferred_buffer_m = 0.3
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
