@@ -10,6 +10,7 @@ from control_sim import arc_path, run, straight_path
 from scipy.linalg import solve_discrete_are
 
 from floorline.control import LQRConfig, LQRController, SpeedLimits, TrackPath
+from floorline.control.lqr import _lqr_gain
 from floorline.errors import InputError
 
 
@@ -64,6 +65,22 @@ def test_gain_solves_the_riccati_equation():
     # closed loop stable
     assert np.max(np.abs(np.linalg.eigvals(A - B @ K))) < 1.0
     assert k_l > 0 and k_h > 0  # left of the path -> turn right
+
+
+def test_no_riccati_solve_runs_in_the_control_cycle():
+    """Every speed up to the top one is solved when the controller is built (a config of its own, so
+    the module's cache holds none of its keys before), and the cached gains are the solver's."""
+    cfg = LQRConfig(q_lateral=7.31, limits=SpeedLimits(max_speed_mps=0.62))
+    before = _lqr_gain.cache_info().misses
+    ctl = LQRController(cfg)
+    built = _lqr_gain.cache_info().misses
+    assert built - before == 63 - 5  # 0.00-0.62 m/s in 1 cm/s steps; 0.00-0.05 share the 0.05 floor
+    rng = np.random.default_rng(3)
+    for v in rng.uniform(-0.62, 0.62, 500):
+        k = ctl.gains(float(v))
+        v_design = max(cfg.gain_speed_min_mps, round(abs(float(v)), 2))
+        assert k == _lqr_gain.__wrapped__(v_design, cfg.dt, cfg.q_lateral, cfg.q_heading, cfg.r_yaw_rate)
+    assert _lqr_gain.cache_info().misses == built
 
 
 def test_speed_limits_clearance_and_goal():

@@ -11,7 +11,8 @@ Discretised exactly for a zero-order hold over ``dt``::
     A = [[1, v·dt], [0, 1]],   B = [[v·dt²/2], [dt]]
 
 The gain ``K = (R + BᵀPB)⁻¹ BᵀPA`` comes from the discrete algebraic Riccati equation
-(``scipy.linalg.solve_discrete_are``), computed per speed and cached; the command is
+(``scipy.linalg.solve_discrete_are``), solved for every speed of the cache (1 cm/s steps up to the
+top speed) when the controller is built, so no solve runs in the control cycle; the command is
 ``ω = v·κ − K·e`` (feed-forward plus feedback), clipped to the robot's yaw-rate limit. The forward speed
 comes from :class:`~floorline.control.path.SpeedLimits` (curvature, clearance, distance to goal).
 """
@@ -88,6 +89,12 @@ class LQRController:
         # happened to reuse it. That made episodes differ from run to run (BENCHMARKS, round 15).
         self._path: TrackPath | None = None
         self.last_error: tuple[float, float] = (0.0, 0.0)
+        # Solve the Riccati equation now for every speed the cycle can ask for (``gains`` rounds to
+        # 1 cm/s), not inside the control cycle: scipy's solver calls threaded LAPACK, and with the
+        # other core busy one solve took 12-28 ms on the 2-core benchmark machine (0.2 ms with one
+        # BLAS thread; BENCHMARKS.md round 27). These are the gains the cycle would have computed.
+        for k in range(round(self.config.limits.max_speed_mps * 100) + 1):
+            self.gains(k / 100)
 
     def reset(self) -> None:
         self._s_last = None
