@@ -131,12 +131,19 @@ SWEEPS = {
     # lethal radius in gaps). Probed on round 25's train-split drives (diagnose_pole_hits.py,
     # home-train-12329 and office-train-12308): the network had mapped the coat stand's pole (a
     # credible cell within 4 cm of its centre), the cluster held too many cells to count as thin, so
-    # it was not padded, and the plan kept the 0.2 m buffer, 0.42-0.45 m from the pole, while the
-    # base reaches 0.20-0.25 m from it (a pedestal's up to 0.28 m). 0.3 m clears the widest base in
+    # it was not padded, and the plan kept the 0.2 m buffer, about 0.4 m from the pole (0.41-0.48 m
+    # over home-train-12329's last 3 s), while the base reaches 0.20-0.25 m from it (a pedestal's up to 0.28 m). 0.3 m clears the widest base in
     # the train kinds where there is room. Rule, written before this sweep ran (round 22's): adopted
     # for ``model`` when it wins more worlds than it loses with no more collisions
     "r26": (("round 25", {}),
             ("buffer 0.3 m", {"stack": {"preferred_buffer_m": 0.3}})),
+    # round 27: round 26's 0.3 m camera buffer judged again, on train worlds only. It was prompted by
+    # test-split rows (round 27: 39/60 against 43/60 for 0.2 m, won 8, lost 12), which choose
+    # nothing themselves; so the question goes to 48 fresh train worlds (12400-12447). Rule, written
+    # before this sweep ran: the camera keeps 0.3 m when it wins at least as many of these worlds as
+    # it loses and has no more collisions than 0.2 m; otherwise it returns to 0.2 m
+    "r27": (("buffer 0.3 m (round 26)", {}),
+            ("buffer 0.2 m", {"stack": {"preferred_buffer_m": 0.2}})),
 }  # fmt: skip
 
 
