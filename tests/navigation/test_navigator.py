@@ -235,8 +235,8 @@ def test_a_sensor_may_set_its_preferred_buffer_and_a_callers_buffer_wins() -> No
     assert lidar.preferred_buffer_m is None
     assert EpisodeRunner(world, rig, lidar).stack.planner_config.buffer == DEFAULT_PREFERRED_BUFFER_M
     camera = make_perception("classic", rig)
-    assert camera.preferred_buffer_m is not None  # the camera segmenters set their own (round 26)
-    assert EpisodeRunner(world, rig, camera).stack.planner_config.buffer == camera.preferred_buffer_m
+    assert camera.preferred_buffer_m is None  # round 27 put the camera segmenters back on the stack's
+    assert EpisodeRunner(world, rig, camera).stack.planner_config.buffer == DEFAULT_PREFERRED_BUFFER_M
     camera.preferred_buffer_m = 0.35
     runner = EpisodeRunner(world, rig, camera)
     assert runner.stack.planner_config.buffer == 0.35

@@ -285,18 +285,15 @@ class SegmenterPerception(Perception):
     #: padding poles to 0.28 m instead won 2 and lost 4. The ``classic`` segmenter takes the same
     #: setting without a sweep.
     k_hit = 0.8
-    #: A wider preferred buffer where there is room (the bounds still narrow to the lethal radius in
-    #: gaps). Probed on round 25's train-split drives (``benchmarks/diagnose_pole_hits.py``,
-    #: home-train-12329, office-train-12308): the network had mapped a coat stand's pole (a credible
-    #: cell within 4 cm of its centre) in a cluster too big to count as thin, so unpadded, and the plan
-    #: kept about radius + buffer = 0.4 m from it (0.41-0.48 m over home-train-12329's last 3 s)
-    #: while the base reaches 0.20-0.25 m from the pole (a pedestal's up to 0.28 m, a ball's bulge
-    #: its radius from the contact the camera maps). Chosen on 24 train-split worlds
-    #: (``benchmarks/choose_stack.py --sweep r26``, seeds 12360-12383, rule written first: wins more
-    #: worlds than it loses with no more collisions): 0.3 m reached 19/24 with 3 collisions against
-    #: 15/24 with 6 for the stack's 0.2 m (won 5, lost 1). The ``classic`` segmenter takes the same
-    #: setting without a sweep.
-    preferred_buffer_m = 0.3
+    #: The stack's preferred buffer (0.2 m), not a wider one of the camera's own. Round 26 chose 0.3 m
+    #: on 24 train-split worlds (``benchmarks/choose_stack.py --sweep r26``, seeds 12360-12383: won 5,
+    #: lost 1), after a probe (``benchmarks/diagnose_pole_hits.py``) found coat-stand poles mapped in
+    #: clusters too big to pad and passed about 0.4 m off while their bases reach 0.20-0.25 m. Test-split
+    #: rows then read worse (won 10, lost 14 over 84 worlds; they choose nothing), so the question went
+    #: to 48 fresh train-split worlds by a rule written first (``--sweep r27``, seeds 12400-12447: keep
+    #: 0.3 m only if it wins at least as many as it loses with no more collisions). 0.3 m won 4 and
+    #: lost 7, with 17 collisions against 16, so the camera is back on 0.2 m (BENCHMARKS.md round 27).
+    preferred_buffer_m = None
 
     def __init__(self, rig: RigConfig, segmenter: Any, name: str, confidence_weighting: bool = True,
                  confidence_rows: int = 8, confidence_offset: int = 4,
