@@ -63,7 +63,7 @@ class LQRConfig:
                 raise ControlError(f"must be positive, got {getattr(self, name)}", field=name)
 
 
-@lru_cache(maxsize=4096)  # room for every 1 cm/s key up to 40 m/s, for several configs at once
+@lru_cache(maxsize=4096)  # 1 cm/s keys: a config with a 0.5 m/s top speed takes 46, so many fit
 def _lqr_gain(v: float, dt: float, q_l: float, q_h: float, r: float) -> tuple[float, float]:
     A = np.array([[1.0, v * dt], [0.0, 1.0]])
     B = np.array([[0.5 * v * dt * dt], [dt]])
