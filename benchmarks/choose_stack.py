@@ -133,8 +133,9 @@ SWEEPS = {
     # credible cell within 4 cm of its centre), the cluster held too many cells to count as thin, so
     # it was not padded, and the plan kept the 0.2 m buffer, about 0.4 m from the pole (0.41-0.48 m
     # over home-train-12329's last 3 s), while the base reaches 0.20-0.25 m from it (a pedestal's up
-    # to 0.28 m). 0.3 m clears the widest base in the train kinds where there is room. Rule, written before this sweep ran (round 22's): adopted
-    # for ``model`` when it wins more worlds than it loses with no more collisions
+    # to 0.28 m). 0.3 m clears the widest base in the train kinds where there is room. Rule, written
+    # before this sweep ran (round 22's): adopted for ``model`` when it wins more worlds than it
+    # loses with no more collisions
     "r26": (("round 25", {}),
             ("buffer 0.3 m", {"stack": {"preferred_buffer_m": 0.3}})),
     # round 27: round 26's 0.3 m camera buffer judged again, on train worlds only. It was prompted by
