@@ -87,6 +87,9 @@ class AdaptConfig:
             (``segmentation.poles``); 0 is off.
         overhang_prob: probability that a training frame gets pasted ellipsoids that overhang their
             floor contact (``segmentation.overhangs``); 0 is off.
+        floor_guard: training labels pass through ``labeling.floor_guard`` first: floor near an
+            obstacle junction whose colour the frame's other floor lacks (a lamp's base, below the scan
+            plane) is ignored instead of taught as floor.
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -106,6 +109,7 @@ class AdaptConfig:
     squeeze_prob: float = 0.0
     pole_prob: float = 0.0
     overhang_prob: float = 0.0
+    floor_guard: bool = False
     threads: int = 2
     figure_frames: int = 4
 
@@ -627,6 +631,7 @@ def _finetune_stage(
     import torch
 
     from floorline.dataset import Dataset
+    from floorline.labeling.floor_guard import FloorGuardConfig
     from floorline.segmentation.data import AugmentConfig, SegmentationFrames
     from floorline.segmentation.export import export_onnx
     from floorline.segmentation.finetune import FinetuneConfig, finetune, load_base_model
@@ -660,12 +665,13 @@ def _finetune_stage(
             ),
         )
         size = tuple(model.config["input_size"])
-        site_frames = SegmentationFrames(ds, split.train_ids, size, fcfg.augment, cfg.seed)
+        guard = FloorGuardConfig() if cfg.floor_guard else None
+        site_frames = SegmentationFrames(ds, split.train_ids, size, fcfg.augment, cfg.seed, floor_guard=guard)
         replay_frames = None
         if replay is not None:
             rds = Dataset.open(replay)
             ids = [f.id for f in rds.frames if f.split in ("train", "val")]
-            replay_frames = SegmentationFrames(rds, ids, size, fcfg.augment, cfg.seed + 1)
+            replay_frames = SegmentationFrames(rds, ids, size, fcfg.augment, cfg.seed + 1, floor_guard=guard)
         _log(progress, f"fine-tuning {model.name} from {cfg.base} for {cfg.epochs} epochs")
         result = finetune(
             model,

@@ -269,3 +269,24 @@ def test_adapt_refuses_an_augmentation_chance_that_is_not_a_probability(bad, fie
         cli, ["adapt", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "r"), option, str(bad)]
     )
     assert res.exit_code == 2 and option in res.output
+
+
+def test_adapt_passes_the_floor_guard_to_its_config(tmp_path: Path, monkeypatch):
+    import floorline.adapt as adapt_module
+
+    seen: list[AdaptConfig] = []
+
+    def fake(sites, out, *, config, **kwargs):
+        seen.append(config)
+        raise InputError("stop here", field="test")
+
+    monkeypatch.setattr(adapt_module, "adapt_site", fake)
+    site = tmp_path / "w.yaml"
+    for flag, want in (
+        ([], AdaptConfig().floor_guard),
+        (["--floor-guard"], True),
+        (["--no-floor-guard"], False),
+    ):
+        res = CliRunner().invoke(cli, ["adapt", str(site), "--out", str(tmp_path / "r"), *flag])
+        assert res.exit_code == 2, res.output
+        assert seen[-1].floor_guard is want

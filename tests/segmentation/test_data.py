@@ -243,3 +243,44 @@ def test_the_squeeze_is_drawn_after_every_other_step():
 def test_bad_squeeze_settings_are_refused(field, value):
     with pytest.raises(InputError, match=field):
         replace(AugmentConfig(), **{field: value}).validate()
+
+
+class LampDataset:
+    """One 320×240 frame of the floor guard's lamp scene, with the default rig (its camera halved
+    is the frame's): a red base disc that the weak label calls floor, in front of a pole."""
+
+    def __init__(self) -> None:
+        import sys
+        from pathlib import Path
+
+        from floorline.rig import RigConfig
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "labeling"))
+        from test_floor_guard import _lamp_scene
+
+        self.rig = RigConfig()
+        self.frames = [Frame(0, "w0", "train")]
+        self._image, self._label, self.regions = _lamp_scene()
+
+    def image(self, i):
+        return self._image
+
+    def label(self, i):
+        return self._label
+
+
+def test_the_floor_guard_reaches_training_labels_and_not_validation() -> None:
+    from floorline.labeling.floor_guard import FloorGuardConfig, guard_floor_labels
+    from floorline.segmentation.data import floor_geometry
+
+    ds = LampDataset()
+    guarded = guard_floor_labels(ds._image, ds._label, floor_geometry(ds, (320, 240)))
+    assert (guarded[ds.regions["disc"]] == IGNORE).all()  # the scene's base is one the guard ignores
+    frames = SegmentationFrames(ds, [0], (320, 240), NO_AUGMENT, floor_guard=FloorGuardConfig())
+    _, y = frames[0]
+    np.testing.assert_array_equal(y.numpy(), guarded)
+    # validation (no augmentation) scores against the weak label itself, and so does a run without it
+    _, y_val = frames.without_augmentation()[0]
+    np.testing.assert_array_equal(y_val.numpy(), ds._label)
+    _, y_off = SegmentationFrames(ds, [0], (320, 240), NO_AUGMENT)[0]
+    np.testing.assert_array_equal(y_off.numpy(), ds._label)

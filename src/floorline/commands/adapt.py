@@ -52,6 +52,12 @@ from floorline.commands._options import (
 @poles_option
 @overhangs_option
 @click.option(
+    "--floor-guard/--no-floor-guard",
+    default=None,
+    help="Ignore, rather than teach as floor, near-obstacle floor whose colour the frame's other floor "
+    "lacks (a lamp's base below the scan plane). Default: AdaptConfig's.",
+)
+@click.option(
     "--holdout",
     type=float,
     default=0.25,
@@ -82,6 +88,7 @@ def adapt(
     squeeze: float,
     poles: float,
     overhangs: float,
+    floor_guard: bool | None,
     holdout: float,
     rig_path: Path | None,
     threads: int,
@@ -94,6 +101,8 @@ def adapt(
     robot time, or a dataset folder from import-bag (a real robot's data: no collection). The result
     in --out (model.pt, model.onnx, report.json, before_after.png) is a MODEL for navigate and bench.
     """
+    from dataclasses import replace
+
     from floorline.adapt import AdaptConfig, adapt_site
     from floorline.rig import RigConfig
 
@@ -111,6 +120,8 @@ def adapt(
         holdout_fraction=holdout,
         threads=threads,
     )
+    if floor_guard is not None:
+        cfg = replace(cfg, floor_guard=floor_guard)
     rig = RigConfig.load(rig_path) if rig_path is not None else None
     report = adapt_site(list(sites), out, config=cfg, rig=rig, replay=replay, resume=resume)
     if as_json:

@@ -25,6 +25,7 @@ import torch
 from torch.utils.data import Dataset as TorchDataset
 
 from floorline.errors import InputError
+from floorline.labeling.floor_guard import FloorGuardConfig, guard_floor_labels
 from floorline.segmentation.overhangs import OverhangConfig, paste_overhangs
 from floorline.segmentation.poles import FloorGeometry, PoleConfig, paste_poles
 
@@ -315,6 +316,9 @@ class SegmentationFrames(TorchDataset):
     Labels are the weak labels (255 ignore), resized with nearest neighbour. ``set_epoch`` changes the
     augmentation draws; index ``i`` in epoch ``e`` always gets the same augmentation for a seed.
     With ``cache`` the resized uint8 frames are kept in memory (input_size W·H·4 bytes per frame).
+    With ``floor_guard`` (and a rig), augmented items first pass their weak label through
+    :func:`floorline.labeling.floor_guard.guard_floor_labels` at the training size (near-obstacle floor
+    that does not look like floor is ignored); un-augmented items (validation) keep the weak label.
     """
 
     def __init__(
@@ -325,6 +329,7 @@ class SegmentationFrames(TorchDataset):
         augment_config: AugmentConfig | None = None,
         seed: int = 0,
         cache: bool = True,
+        floor_guard: FloorGuardConfig | None = None,
     ) -> None:
         self.dataset = dataset
         self.ids = tuple(int(i) for i in ids)
@@ -337,6 +342,8 @@ class SegmentationFrames(TorchDataset):
         self.cache = cache
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.floor = floor_geometry(dataset, self.input_size)
+        self.floor_guard = floor_guard
+        self._guarded: dict[int, np.ndarray] = {}
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -367,10 +374,25 @@ class SegmentationFrames(TorchDataset):
             self._cache[frame_id] = pair
         return pair
 
+    def guarded_label(self, index: int) -> np.ndarray:
+        """Item ``index``'s resized label after the floor guard (the label itself without a guard or a
+        rig). Deterministic per frame, so it is cached with the frames."""
+        image_u8, label = self.load(index)
+        if self.floor_guard is None or self.floor is None:
+            return label
+        frame_id = self.ids[index]
+        hit = self._guarded.get(frame_id)
+        if hit is None:
+            hit = guard_floor_labels(image_u8, label, self.floor, self.floor_guard)
+            if self.cache:
+                self._guarded[frame_id] = hit
+        return hit
+
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         image_u8, label = self.load(index)
         image = image_u8.astype(np.float32) / 255.0
         if self.augment_config is not None:
+            label = self.guarded_label(index)
             rng = np.random.default_rng([self.seed, self.epoch, index])
             image, label = augment(image, label, rng, self.augment_config, self.floor)
         return (
