@@ -89,7 +89,9 @@ class AdaptConfig:
             floor contact (``segmentation.overhangs``); 0 is off.
         floor_guard: training labels pass through ``labeling.floor_guard`` first: floor near an
             obstacle junction whose colour the frame's other floor lacks (a lamp's base, below the scan
-            plane) is ignored instead of taught as floor.
+            plane) is ignored instead of taught as floor. On by default since round 28: on 12 fresh
+            train-split worlds with the site protocol it arrived in 9 against 8 (won 2, lost 1) with
+            3 collisions against 4 (``benchmarks/choose_adapt_guard.py``, rule written before the run).
         threads: torch and onnxruntime threads.
         figure_frames: held-out frames drawn in ``before_after.png``.
     """
@@ -109,7 +111,7 @@ class AdaptConfig:
     squeeze_prob: float = 0.0
     pole_prob: float = 0.0
     overhang_prob: float = 0.0
-    floor_guard: bool = False
+    floor_guard: bool = True
     threads: int = 2
     figure_frames: int = 4
 
@@ -610,17 +612,24 @@ def _base_segmenter(cfg: AdaptConfig, rig: RigConfig, work: Path) -> Any:
     return OnnxSegmenter(path, threads=cfg.threads, name=cfg.base)
 
 
+#: What a setting added after the first run folders were written meant while it did not exist, where
+#: that differs from its default today.
+_BEFORE_IT_EXISTED: dict[str, Any] = {"floor_guard": False}
+
+
 def _same_settings(stored: dict[str, Any], settings: dict[str, Any]) -> bool:
     """Whether a run folder's stored settings are ``settings``.
 
     A setting added to ``AdaptConfig`` after the folder was written is missing from it. The folder was
-    made without it, which is that setting's default, so the missing key is read as its default: an
-    older run resumes unless the new setting is given another value.
+    made without it, that is, with the value that means "off" (``_BEFORE_IT_EXISTED``; for the
+    others, the default they were added with), so the missing key is read as that value: an older
+    run resumes unless the new setting is given another value. ``floor_guard`` was added on and off
+    by default in the same round, so a folder without it was made without the guard.
     """
     filled = json.loads(json.dumps(stored))
     if isinstance(filled.get("config"), dict):
         for key, value in json.loads(json.dumps(asdict(AdaptConfig()))).items():
-            filled["config"].setdefault(key, value)
+            filled["config"].setdefault(key, _BEFORE_IT_EXISTED.get(key, value))
     return bool(filled == json.loads(json.dumps(settings)))
 
 

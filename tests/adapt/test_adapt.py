@@ -184,6 +184,14 @@ def test_interrupted_adapt_leaves_no_model_and_resumes(site_and_base, tmp_path: 
     settings_file.write_text(json.dumps(stored))
     with pytest.raises(InputError, match="other settings"):
         adapt_site(site, out, config=replace(cfg, overhang_prob=0.5), resume=True, progress=False)
+    # one written before the floor guard existed was made without it, though the guard is on by
+    # default now: it resumes only without the guard
+    del stored["config"]["floor_guard"]
+    settings_file.write_text(json.dumps(stored))
+    assert cfg.floor_guard is True
+    with pytest.raises(InputError, match="other settings"):
+        adapt_site(site, out, config=cfg, resume=True, progress=False)
+    cfg = replace(cfg, floor_guard=False)
     report = adapt_site(site, out, config=cfg, resume=True, progress=False)
     assert [h["epoch"] for h in report.finetune["history"]] == [1, 2, 3]
     assert (out / "model.pt").is_file() and (out / "report.json").is_file()
