@@ -16,14 +16,19 @@
 #                  segmentation/poles.py and the model card's round 19)
 #   OVERHANGS=P    without FROM_SCRATCH: probability of pasted ellipsoids that overhang their floor
 #                  contact, per frame (default 0; see segmentation/overhangs.py and the model card's round 24)
+#   FLOOR_GUARD=0|1 without FROM_SCRATCH: ignore near-obstacle floor labels whose colour the frame's other
+#                  floor lacks (default 1, as `floorline adapt`; see labeling/floor_guard.py and the model
+#                  card's round 28). Rounds 10-25 ran without it: pass FLOOR_GUARD=0 to rebuild them
 #   WORKERS=N      worlds collected at once (default 2)
 #   FORCE=1        keep the candidate even where benchmarks/select_model.py's column rule rejects it
 #                  (round 19 decided by driving on train-split worlds instead; the model card says how)
 #
 # Round 19's bundled model: POLES=0.5 BASE=default FORCE=1 scripts/train_default_model.sh data/r19
-# Round 25's bundled model, a refresh of round 19's (BASE=default now names round 25's own):
+# Round 25's model, a refresh of round 19's (BASE=default now names the bundled model):
 #   git show 947e51f:src/floorline/assets/default_model.onnx > r19.onnx
-#   OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx scripts/train_default_model.sh data/r24
+#   FLOOR_GUARD=0 OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx scripts/train_default_model.sh data/r24
+# Round 28's bundled model: round 25's recipe with the floor guard, from the same round-19 model:
+#   FLOOR_GUARD=1 OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx FORCE=1 scripts/train_default_model.sh data/r28
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
@@ -37,6 +42,9 @@ THIN_WEIGHT=${THIN_WEIGHT:-1}
 POLES=${POLES:-0}
 # pasted ellipsoids that overhang their floor contact, with exact labels (segmentation.overhangs); 0: off
 OVERHANGS=${OVERHANGS:-0}
+# the floor guard of the refresh's labels (labeling/floor_guard.py); 1: on, as `floorline adapt` defaults
+FLOOR_GUARD=${FLOOR_GUARD:-1}
+if [ "$FLOOR_GUARD" = 1 ]; then GUARD_FLAG=--floor-guard; else GUARD_FLAG=--no-floor-guard; fi
 # worlds collected at once (the dataset is the same for any number)
 WORKERS=${WORKERS:-2}
 mkdir -p "$WORK"
@@ -63,7 +71,7 @@ else
     [ -f "$WORK/train320/frames.jsonl" ] || $PY scripts/split_dataset_worlds.py "$WORK/train" "$WORK/train320"
     [ -f "$WORK/refresh/model.onnx" ] || $FL adapt "$WORK/train320" --base "$BASE" --epochs "$REFRESH_EPOCHS" \
         --holdout 0.1 --threads 2 --thin-weight "$THIN_WEIGHT" --poles "$POLES" \
-        --overhangs "$OVERHANGS" --out "$WORK/refresh"
+        --overhangs "$OVERHANGS" "$GUARD_FLAG" --out "$WORK/refresh"
     CANDIDATE="$WORK/refresh/model.onnx"
     HELD="$WORK/train320"
 fi
