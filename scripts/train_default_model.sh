@@ -28,7 +28,7 @@
 #   git show 947e51f:src/floorline/assets/default_model.onnx > r19.onnx
 #   FLOOR_GUARD=0 OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx scripts/train_default_model.sh data/r24
 # Round 28's bundled model: round 25's recipe with the floor guard, from the same round-19 model:
-#   FLOOR_GUARD=1 OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx FORCE=1 scripts/train_default_model.sh data/r28
+#   FLOOR_GUARD=1 OVERHANGS=0.2 POLES=0.5 BASE=r19.onnx scripts/train_default_model.sh data/r28
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WORK=${1:-data/default-model}
