@@ -49,8 +49,10 @@ from scipy.spatial import cKDTree
 
 from floorline.geometry.camera import PinholeCamera, floor_point_tilted_camera
 from floorline.labeling.errors import LabelError
+from floorline.labeling.metrics import IGNORE
 
-IGNORE = 255
+__all__ = ["IGNORE", "FloorGuardConfig", "guard_floor_labels", "junction_rows"]
+
 DRIVABLE = 1
 NOT_DRIVABLE = 0
 
