@@ -145,13 +145,20 @@ SWEEPS = {
     # it loses and has no more collisions than 0.2 m; otherwise it returns to 0.2 m
     "r27": (("buffer 0.3 m (round 26)", {}),
             ("buffer 0.2 m", {"stack": {"preferred_buffer_m": 0.2}})),
+    # round 29: test-time mirror averaging for the camera's network (each frame and its mirror image,
+    # the logits averaged). It passed the column rule on the round 28 refresh's 80 held-out train
+    # worlds (meanIoU 0.9698 against 0.9685, misses 3.07 % against 3.13 %, false near 4.28 % against
+    # 4.53 %). Rule, written before this sweep ran (48 fresh train worlds, 12556-12603): the camera
+    # takes it if it wins more worlds than it loses and collides no more often than one pass
+    "r29": (("one pass (round 28)", {"segmenter": {"mirror": False}}),
+            ("mirror-averaged", {"segmenter": {"mirror": True}})),
 }  # fmt: skip
 
 
 def _runs(mode: str, spec: dict) -> bool:
     """Whether a variant runs in ``mode``: ``camera`` variants in ``model`` alone, ``camera_modes``
     variants in the camera modes (``oracle``, ``model``, ``classic``)."""
-    if "camera" in spec:
+    if "camera" in spec or "segmenter" in spec:
         return mode == "model"
     if "camera_modes" in spec:
         return mode in ("oracle", "model", "classic")
@@ -178,6 +185,9 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
         setattr(perception, name, value)
     for name, value in spec.get("camera", {}).items():
         setattr(perception, name, value)
+    for name, value in spec.get("segmenter", {}).items():
+        # the model mode's network runtime (``segmentation.runtime``: ``mirror``)
+        setattr(perception.segmenter, name, value)
     if perception.uses_camera:
         for name, value in spec.get("camera_modes", {}).items():
             setattr(perception, name, value)

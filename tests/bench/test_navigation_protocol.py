@@ -31,7 +31,19 @@ def test_zero_shot_row_drives_the_bundled_model_without_adapting(monkeypatch) ->
     row = nav.run_spec(spec)
     assert row["mode"] == "zero-shot" and row["protocol"] == "site" and "adapt" not in row
     assert row["frames"] > 0 and row["perception_ms"]["median"] is not None
-    (((mode, model), perception),) = nav._PERCEPTION_CACHE.items()
-    assert (mode, model) == ("model", "default") and perception.name == "model"
+    (((mode, model, mirror), perception),) = nav._PERCEPTION_CACHE.items()
+    assert (mode, model, mirror) == ("model", "default", None) and perception.name == "model"
+    from floorline.perception.modes import MODEL_MIRROR
+
+    assert perception.segmenter.mirror is MODEL_MIRROR
     agg = nav.aggregate([row])["zero-shot"]
     assert agg["episodes"] == 1 and agg["false_cells"] == row["false_cells"] >= 0
+
+
+def test_the_mirror_setting_reaches_the_model_modes_segmenter(monkeypatch) -> None:
+    monkeypatch.setattr(nav, "_PERCEPTION_CACHE", {})
+    for mirror in (True, False):
+        (spec,) = nav.episode_specs(1, 0, ["model"], "default", 0.2, None, mirror=mirror)
+        assert spec.mirror is mirror
+        nav.run_spec(spec)
+        assert nav._PERCEPTION_CACHE[("model", "default", mirror)].segmenter.mirror is mirror

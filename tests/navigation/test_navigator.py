@@ -148,6 +148,31 @@ def test_bundled_model_perception_reports_confidence_weights(room_box) -> None:
     assert np.median(obs.weights[obs.rays.is_obstacle]) > 0.8  # ... and the network is sure of them
 
 
+def test_bundled_model_mirror_averaging_on_a_rendered_frame(room_box) -> None:
+    """The model mode's mirror averaging with the real bundled network: the mode's default is
+    ``MODEL_MIRROR``, a caller's choice wins, and on a rendered frame the averaged mask is exactly
+    mirror-equivariant while a single pass is not required to be."""
+    from floorline.perception import modes
+    from floorline.perception.modes import make_perception
+
+    world, rig = load_inputs(room_box, None)
+    assert make_perception("model", rig, threads=1).segmenter.mirror is modes.MODEL_MIRROR
+    single = make_perception("model", rig, threads=1, mirror=False).segmenter
+    averaged = make_perception("model", rig, threads=1, mirror=True).segmenter
+    assert averaged.mirror and not single.mirror
+    sim = Simulator(world, rig, seed=0)
+    try:
+        rgb = sim.render(floor=False).rgb
+    finally:
+        sim.close()
+    mask, prob = averaged.predict_with_confidence(rgb)
+    flipped_mask, flipped_prob = averaged.predict_with_confidence(np.ascontiguousarray(rgb[:, ::-1]))
+    np.testing.assert_array_equal(flipped_mask[:, ::-1], mask)
+    np.testing.assert_array_equal(flipped_prob[:, ::-1], prob)
+    one = single.predict(rgb)
+    assert 0.3 < mask.mean() < 0.95 and np.mean(mask != one) < 0.05  # the floor, and close to one pass
+
+
 def test_each_sensor_sets_its_replanner_tier_and_a_callers_replanner_wins() -> None:
     """The camera segmenters route with one tier, the lidar and the oracle with two (round 16's
     train sweep) and the route check (round 23's); the episode runner hands each sensor's to the

@@ -79,6 +79,57 @@ def test_checkpoint_on_the_onnx_backend_is_exported_on_the_fly(trained_like):
     assert seg.metadata["config"] == model.config
 
 
+def test_mirror_averaging_is_the_mean_of_both_passes_and_mirror_equivariant(trained_like):
+    """Against the torch model's own logits: mirror averaging is the mean of the frame's logits and the
+    mirrored frame's logits flipped back, on both backends, and mirroring the frame mirrors the mask."""
+    model, root = trained_like
+    batch = frames(3, seed=4)
+    x = torch.from_numpy(batch).permute(0, 3, 1, 2).float() / 255.0
+    with torch.no_grad():
+        mean = 0.5 * (model(x) + model(x.flip(dims=[3])).flip(dims=[3])).numpy()
+    expected = (mean[:, 1] > mean[:, 0]).astype(np.uint8)
+    decided = np.abs(mean[:, 1] - mean[:, 0]) > 1e-4
+    plain = load_segmenter(root / "model.onnx", threads=1).predict_batch(batch)
+    segs = [load_segmenter(root / "run", backend="torch", threads=1, mirror=True),
+            load_segmenter(root / "model.onnx", backend="onnx", threads=1, mirror=True)]  # fmt: skip
+    for seg in segs:
+        assert seg.mirror
+        masks = seg.predict_batch(batch)
+        np.testing.assert_array_equal(masks[decided], expected[decided])
+        assert (masks != plain).any()  # the second pass changes the answer, so the check means something
+        for img, mask in zip(batch, masks, strict=True):
+            np.testing.assert_array_equal(seg.predict(np.ascontiguousarray(img[:, ::-1]))[:, ::-1], mask)
+    onnx_seg = segs[1]
+    mask, prob = onnx_seg.predict_with_confidence(batch[0])
+    np.testing.assert_array_equal(mask, onnx_seg.predict(batch[0]))
+    z = mean[0, 1] - mean[0, 0]
+    np.testing.assert_allclose(prob, 1.0 / (1.0 + np.exp(-z)), atol=1e-5)
+    mirrored_mask, mirrored_prob = onnx_seg.predict_with_confidence(np.ascontiguousarray(batch[0][:, ::-1]))
+    np.testing.assert_array_equal(mirrored_mask[:, ::-1], mask)
+    np.testing.assert_array_equal(mirrored_prob[:, ::-1], prob)
+
+
+def test_mirror_off_is_one_pass(trained_like):
+    _, root = trained_like
+    seg = load_segmenter(root / "model.onnx", threads=1)
+    assert not seg.mirror
+    img = frames(1, seed=5)[0]
+    mask, prob = seg.predict_with_confidence(img)
+    logits, graph_mask = seg.session.run(["logits", "mask"], {"image": img[None]})
+    np.testing.assert_array_equal(mask, graph_mask[0])
+    np.testing.assert_array_equal(seg.predict(img), graph_mask[0])
+    z = logits[0, 1] - logits[0, 0]
+    np.testing.assert_allclose(prob, 1.0 / (1.0 + np.exp(-z)), atol=1e-6)
+
+
+def test_mirror_is_for_networks_only():
+    pytest.importorskip("floorline.segmentation.classic")
+    with pytest.raises(SegmentationInputError, match="classic segmenter has none"):
+        load_segmenter("classic", mirror=True)
+    with pytest.raises(SegmentationInputError, match="mirror must be True or False"):
+        load_segmenter("init:fast", mirror="yes")
+
+
 def test_init_spec():
     seg = load_segmenter("init:fast@0.25", backend="torch", threads=1)
     assert seg.model.config["name"] == "fast" and seg.model.width == 0.25

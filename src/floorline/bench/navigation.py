@@ -34,7 +34,7 @@ PROTOCOLS = ("zero-shot", "site")
 #: without adaptation, so one run holds both rows (issue 11: one table, one run).
 ZERO_SHOT_MODE = "zero-shot"
 
-_PERCEPTION_CACHE: dict[tuple[str, str | None], Any] = {}
+_PERCEPTION_CACHE: dict[tuple[str, str | None, bool | None], Any] = {}
 
 
 @dataclass(frozen=True)
@@ -51,12 +51,14 @@ class EpisodeSpec:
     protocol: str = "zero-shot"
     adapt_minutes: float = 2.0
     adapt_dir: str | None = None
+    #: The model mode's mirror averaging (None: ``perception.modes.MODEL_MIRROR``).
+    mirror: bool | None = None
 
 
 def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None, max_time_s: float,
                   failures_dir: str | None, styles: tuple[str, ...] = STYLES, split: str = "test",
                   faults: str | None = None, protocol: str = "zero-shot", adapt_minutes: float = 2.0,
-                  adapt_dir: str | None = None) -> list[EpisodeSpec]:  # fmt: skip
+                  adapt_dir: str | None = None, mirror: bool | None = None) -> list[EpisodeSpec]:  # fmt: skip
     """The episodes of a run: the same worlds for every mode; styles taken in turn from ``styles``.
     ``split``: ``test`` for reporting, ``train`` for choosing parameters (never the other way)."""
     bad = [s for s in styles if s not in ACCEPTED_STYLES]
@@ -88,6 +90,7 @@ def episode_specs(episodes: int, seed: int, modes: list[str], model: str | None,
             protocol,
             adapt_minutes,
             adapt_dir,
+            mirror,
         )
         for i in range(episodes)
         for mode in modes
@@ -109,9 +112,9 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     if spec.protocol == "site" and spec.mode == "model":
         model, extra = _adapt_for_site(spec, world)
     mode = "model" if spec.mode == ZERO_SHOT_MODE else spec.mode
-    key = (mode, model)
+    key = (mode, model, spec.mirror)
     if key not in _PERCEPTION_CACHE:
-        _PERCEPTION_CACHE[key] = make_perception(mode, rig, model=model, threads=1)
+        _PERCEPTION_CACHE[key] = make_perception(mode, rig, model=model, threads=1, mirror=spec.mirror)
     keep = spec.failures_dir is not None and mode in ("model", "classic", "oracle")
     result = run_world(world, rig, mode, max_time_s=spec.max_time_s, seed=spec.seed,
                        record_every=5 if keep else 0, perception=_PERCEPTION_CACHE[key],
@@ -210,18 +213,22 @@ def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None 
                   max_time_s: float = 120.0, out_dir: str | Path | None = None, progress: bool = True,
                   executor: Any = "local", ray_address: str | None = None, resume: bool = False,
                   styles: tuple[str, ...] = STYLES, split: str = "test", faults: str | None = None,
-                  protocol: str = "zero-shot", adapt_minutes: float = 2.0) -> dict[str, Any]:  # fmt: skip
+                  protocol: str = "zero-shot", adapt_minutes: float = 2.0,
+                  mirror: bool | None = None) -> dict[str, Any]:  # fmt: skip
     """Run every (episode, mode) pair; write ``episodes.jsonl`` and ``summary.json`` under ``out_dir``.
 
     ``executor`` is ``local``, ``ray`` or an ``Executor``; ``resume`` keeps the rows already logged in
-    ``out_dir`` (same seed, model and time limit) and runs the rest.
+    ``out_dir`` (same seed, model and time limit) and runs the rest. ``mirror``: the model mode's
+    mirror averaging (None: ``perception.modes.MODEL_MIRROR``).
     """
     from floorline.executors.sweep import run_sweep
+    from floorline.perception.modes import MODEL_MIRROR
 
     failures = str(Path(out_dir) / "failures") if out_dir is not None else None
     adapt_dir = str(Path(out_dir) / "adapt") if out_dir is not None else None
+    mirror = MODEL_MIRROR if mirror is None else bool(mirror)
     specs = episode_specs(episodes, seed, modes, model, max_time_s, failures, styles, split, faults, protocol,
-                          adapt_minutes, adapt_dir)  # fmt: skip
+                          adapt_minutes, adapt_dir, mirror)  # fmt: skip
     rows = run_sweep(
         specs,
         run_spec,
@@ -241,6 +248,7 @@ def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None 
             "split": split,
             "faults": faults,
             "protocol": protocol,
+            "mirror": mirror,
         },
         resume=resume,
         progress=progress,
@@ -249,7 +257,8 @@ def run_benchmark(episodes: int, seed: int, modes: list[str], model: str | None 
     )
     rows.sort(key=lambda r: (modes.index(r["mode"]), r["index"]))
     result = {"episodes": episodes, "seed": seed, "modes": modes, "model": model, "styles": list(styles),
-              "split": split, "faults": faults, "protocol": protocol, "per_mode": aggregate(rows)}  # fmt: skip
+              "split": split, "faults": faults, "protocol": protocol, "mirror": mirror,
+              "per_mode": aggregate(rows)}  # fmt: skip
     if out_dir is not None:
         from floorline.io.jsonsafe import dumps
         from floorline.io.outputs import atomic_write_text

@@ -91,3 +91,14 @@ poles_option = click.option(
     show_default=True,
     help="Probability that a training frame gets 1-3 pasted thin poles with exact labels; 0: off.",
 )
+
+
+#: ``--mirror/--no-mirror`` for the commands that drive ``model`` mode; None keeps the mode's default
+#: (``perception.modes.MODEL_MIRROR``).
+mirror_option = click.option(
+    "--mirror/--no-mirror",
+    "mirror",
+    default=None,
+    help="model mode: average each frame's network logits with its mirror image's (two passes); "
+    "default: the mode's own setting.",
+)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from floorline.commands._options import FiniteFloat, check_modes
+from floorline.commands._options import FiniteFloat, check_modes, mirror_option
 from floorline.io.jsonsafe import dumps
 
 
@@ -132,9 +132,10 @@ def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, qp_solv
     show_default=True,
     help="Robot time of the site collection per world (--protocol site).",
 )
+@mirror_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executor, ray_address, resume, styles,
-               split, faults, protocol, adapt_minutes, as_json) -> None:  # fmt: skip
+               split, faults, protocol, adapt_minutes, mirror, as_json) -> None:  # fmt: skip
     """Closed-loop episodes on unseen test-split worlds, one row per perception mode."""
     from floorline.bench.navigation import ACCEPTED_STYLES, ZERO_SHOT_MODE
     from floorline.io.outputs import check_out_folder
@@ -154,7 +155,7 @@ def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executo
     result = run_benchmark(episodes, seed, mode_list, model=model, workers=workers, max_time_s=max_time,
                            out_dir=out_dir, progress=not as_json, executor=executor, ray_address=ray_address,
                            resume=resume, styles=style_list, split=split, faults=faults, protocol=protocol,
-                           adapt_minutes=adapt_minutes)  # fmt: skip
+                           adapt_minutes=adapt_minutes, mirror=mirror)  # fmt: skip
     if as_json:
         result.pop("rows", None)
         click.echo(dumps(result))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from floorline.commands._options import FiniteFloat
+from floorline.commands._options import FiniteFloat, mirror_option
 from floorline.perception.modes import MODES
 
 
@@ -70,6 +70,7 @@ from floorline.perception.modes import MODES
     default=None,
     help="Fault injection: a preset (none, camera, lidar, odometry, latency, actuation, all) or a YAML file.",
 )
+@mirror_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def navigate(
     world_path,
@@ -84,6 +85,7 @@ def navigate(
     out_dir,
     rerun_path,
     faults,
+    mirror,
     as_json,
 ) -> None:
     """Drive the robot from the world's start to its goal with the chosen perception."""
@@ -111,6 +113,7 @@ def navigate(
         rerun_path=rerun_path,
         progress=not as_json,
         faults=faults,
+        mirror=mirror,
     )
     if as_json:
         click.echo(dumps(summary))

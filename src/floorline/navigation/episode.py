@@ -571,9 +571,11 @@ def run_world(
     faults: str | None = None,
     stack: StackConfig | None = None,
     keep_plans: bool = False,
+    mirror: bool | None = None,
 ) -> EpisodeResult:
     """Run one episode of ``mode`` in ``world``; ``perception`` may be passed in to reuse a loaded model.
-    ``faults``: a fault preset name or YAML file (issue 12), None for none."""
+    ``faults``: a fault preset name or YAML file (issue 12), None for none. ``mirror``: the model mode's
+    mirror averaging (None: ``perception.modes.MODEL_MIRROR``)."""
     from floorline.navigation.fault_hooks import FaultHooks
     from floorline.sim import Simulator
 
@@ -582,7 +584,7 @@ def run_world(
         max_time_s=max_time_s, pose_noise=pose_noise, record_every=record_every, keep_plans=keep_plans,
         stack=stack if stack is not None else StackConfig(),
     )  # fmt: skip
-    perception = perception or make_perception(mode, rig, model=model, threads=threads)
+    perception = perception or make_perception(mode, rig, model=model, threads=threads, mirror=mirror)
     runner = EpisodeRunner(world, rig, perception, config, seed=seed, faults=hooks)
     sim = Simulator(world, rig, seed=abs(int(seed)))
     try:
@@ -606,6 +608,7 @@ def run_episode(
     rerun_path: str | Path | None = None,
     progress: bool = True,
     faults: str | None = None,
+    mirror: bool | None = None,
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Run and (with ``out_dir``) write the report; returns the summary JSON and the written paths."""
     world, rig = load_inputs(world_path, rig_path)
@@ -620,7 +623,7 @@ def run_episode(
     t0 = time.perf_counter()
     result = run_world(
         world, rig, mode, model=model, max_time_s=max_time_s, seed=seed, pose_noise=pose_noise,
-        record_every=record_every, threads=threads, faults=faults,
+        record_every=record_every, threads=threads, faults=faults, mirror=mirror,
     )  # fmt: skip
     wall = time.perf_counter() - t0
     summary = result.summary()

@@ -492,12 +492,21 @@ class BlindPerception(Perception):
         return Observation(None)
 
 
-def make_perception(mode: str, rig: RigConfig, model: str | None = None, threads: int = 2) -> Perception:
-    """Build the perception of ``mode`` (one of :data:`MODES`); ``model`` is a model spec for ``model`` mode."""
+#: Whether ``model`` mode averages each frame's logits with its mirror image's
+#: (``segmentation.runtime``, ``mirror``) when the caller does not say.
+MODEL_MIRROR = False
+
+
+def make_perception(
+    mode: str, rig: RigConfig, model: str | None = None, threads: int = 2, mirror: bool | None = None
+) -> Perception:
+    """Build the perception of ``mode`` (one of :data:`MODES`); ``model`` is a model spec for ``model``
+    mode, and ``mirror`` its mirror averaging (None: :data:`MODEL_MIRROR`)."""
     if mode == "model":
         from floorline.segmentation.runtime import load_segmenter
 
-        seg = load_segmenter(model or "default", backend="onnx", threads=threads)
+        use_mirror = MODEL_MIRROR if mirror is None else mirror
+        seg = load_segmenter(model or "default", backend="onnx", threads=threads, mirror=use_mirror)
         return SegmenterPerception(rig, seg, name="model")
     if mode == "classic":
         from floorline.segmentation.classic import ClassicSegmenter

@@ -13,6 +13,12 @@ against torch). ``Segmenter.predict(rgb)`` takes an H×W×3 uint8 RGB frame and 
 mask at the same size, 1 = drivable, 0 = not: resizing to the network and the argmax are included,
 so timing ``predict`` times the whole deployed step.
 
+``mirror=True`` (a network's option, not the classic baseline's) runs the network on the frame and on
+its left-right mirror image and averages the two passes' logits, the mirrored one flipped back, before
+the argmax: test-time mirror averaging. The networks are trained with mirrored frames
+(``segmentation.data``), so the two passes see equally familiar images and their errors are partly
+independent; the result is exactly mirror-equivariant, and it costs a second pass.
+
 An ONNX graph has a fixed frame size (480×640 unless exported otherwise); a frame of another size is
 resized to it (OpenCV, area when shrinking, bilinear when enlarging) and the mask resized back
 (nearest). The torch backend accepts any size directly. This module imports neither torch nor
@@ -57,6 +63,8 @@ class Segmenter(abc.ABC):
     backend: str = ""
     name: str = ""
     parameters: int | None = None
+    #: Average each frame's logits with those of its mirror image (module docstring).
+    mirror: bool = False
 
     @abc.abstractmethod
     def predict(self, rgb: np.ndarray) -> np.ndarray:
@@ -78,9 +86,16 @@ class OnnxSegmenter(Segmenter):
 
     backend = "onnx"
 
-    def __init__(self, model: str | os.PathLike | bytes, threads: int = 2, name: str | None = None) -> None:
+    def __init__(
+        self,
+        model: str | os.PathLike | bytes,
+        threads: int = 2,
+        name: str | None = None,
+        mirror: bool = False,
+    ) -> None:
         import onnxruntime as ort
 
+        self.mirror = bool(mirror)
         source = model if isinstance(model, bytes) else str(model)
         label = "<bytes>" if isinstance(model, bytes) else str(model)
         opts = ort.SessionOptions()
@@ -131,7 +146,12 @@ class OnnxSegmenter(Segmenter):
             frame = cv2.resize(rgb, (gw, gh), interpolation=interp)
         else:
             frame = rgb
-        mask = self.session.run(["mask"], {"image": frame[None]})[0][0]
+        if self.mirror:
+            logits = self._logits(frame)
+            # the graph's ArgMax keeps the first index on a tie, so a pixel is floor only when l1 > l0
+            mask = (logits[1] > logits[0]).astype(np.uint8)
+        else:
+            mask = self.session.run(["mask"], {"image": frame[None]})[0][0]
         if (w, h) != (gw, gh):
             import cv2
 
@@ -146,14 +166,33 @@ class OnnxSegmenter(Segmenter):
         import cv2
 
         frame = rgb if (w, h) == (gw, gh) else cv2.resize(rgb, (gw, gh), interpolation=cv2.INTER_AREA)
-        logits, mask = self.session.run(["logits", "mask"], {"image": frame[None]})
-        z = np.clip(logits[0, 1] - logits[0, 0], -30.0, 30.0)
+        if self.mirror:
+            logits = self._logits(frame)
+            mask = (logits[1] > logits[0]).astype(np.uint8)
+        else:
+            both, masks = self.session.run(["logits", "mask"], {"image": frame[None]})
+            logits, mask = both[0], masks[0]
+        z = np.clip(logits[1] - logits[0], -30.0, 30.0)
         prob = (1.0 / (1.0 + np.exp(-z))).astype(np.float32)
-        mask = mask[0]
         if (w, h) != (gw, gh):
             mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
             prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
         return mask, prob
+
+    def _logits(self, frame: np.ndarray) -> np.ndarray:
+        """(2, H, W) logits of a frame at the graph's size; mirror-averaged when ``mirror``."""
+        logits = self.session.run(["logits"], {"image": frame[None]})[0][0]
+        if not self.mirror:
+            return logits
+        flipped = self.session.run(["logits"], {"image": np.ascontiguousarray(frame[None, :, ::-1])})[0][0]
+        return mirror_mean(logits, flipped)
+
+
+def mirror_mean(logits: np.ndarray, mirrored: np.ndarray) -> np.ndarray:
+    """The mean of ``logits`` (..., H, W) and of ``mirrored``, the logits of the mirrored frame, flipped back
+    along the last (width) axis. The sum is taken in one order for both, so the result is exactly
+    mirror-equivariant: swapping the frame for its mirror image mirrors the result bit for bit."""
+    return 0.5 * (logits + mirrored[..., ::-1])
 
 
 class TorchSegmenter(Segmenter):
@@ -161,7 +200,7 @@ class TorchSegmenter(Segmenter):
 
     backend = "torch"
 
-    def __init__(self, model: Any, threads: int = 2, name: str | None = None) -> None:
+    def __init__(self, model: Any, threads: int = 2, name: str | None = None, mirror: bool = False) -> None:
         import torch
 
         from floorline.segmentation.export import DeployModule
@@ -172,10 +211,16 @@ class TorchSegmenter(Segmenter):
         self.module = DeployModule(self.model).eval()
         self.parameters = model.num_parameters()
         self.name = name or f"{model.name}@{model.width:g}"
+        self.mirror = bool(mirror)
 
     def _run(self, batch: np.ndarray) -> np.ndarray:
         with self._torch.inference_mode():
-            return self.module(self._torch.from_numpy(batch))[1].numpy()
+            if not self.mirror:
+                return self.module(self._torch.from_numpy(batch))[1].numpy()
+            logits = self.module(self._torch.from_numpy(batch))[0].numpy()
+            flipped = self.module(self._torch.from_numpy(np.ascontiguousarray(batch[:, :, ::-1])))[0].numpy()
+        mean = mirror_mean(logits, flipped)
+        return (mean[:, 1] > mean[:, 0]).astype(np.uint8)
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
         return self._run(check_rgb(rgb)[None])[0]
@@ -228,26 +273,35 @@ def _classic() -> Segmenter:
     return DelegatingSegmenter(inner, name="classic", backend="classic")
 
 
-def _torch_to_onnx(model: Any, threads: int, name: str) -> OnnxSegmenter:
+def _torch_to_onnx(model: Any, threads: int, name: str, mirror: bool = False) -> OnnxSegmenter:
     from floorline.segmentation.export import export_onnx
 
     with tempfile.TemporaryDirectory(prefix="floorline-onnx-") as tmp:
         path = Path(tmp) / "model.onnx"
         export_onnx(model, path)
         data = path.read_bytes()
-    return OnnxSegmenter(data, threads=threads, name=name)
+    return OnnxSegmenter(data, threads=threads, name=name, mirror=mirror)
 
 
-def load_segmenter(spec: str | os.PathLike, backend: str = "onnx", threads: int = 2) -> Segmenter:
-    """A ``Segmenter`` for ``spec`` (see the module docstring) on ``backend`` with ``threads`` threads."""
+def load_segmenter(
+    spec: str | os.PathLike, backend: str = "onnx", threads: int = 2, mirror: bool = False
+) -> Segmenter:
+    """A ``Segmenter`` for ``spec`` (see the module docstring) on ``backend`` with ``threads`` threads;
+    ``mirror`` turns on mirror averaging (networks only)."""
     if backend not in BACKENDS:
         raise SegmentationInputError(
             f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}", field="backend"
         )
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise SegmentationInputError(f"threads must be a positive integer, got {threads!r}", field="threads")
+    if not isinstance(mirror, bool):
+        raise SegmentationInputError(f"mirror must be True or False, got {mirror!r}", field="mirror")
     text = os.fspath(spec)
     if text == "classic":
+        if mirror:
+            raise SegmentationInputError(
+                "mirror averaging is for a network's logits; the classic segmenter has none", field="mirror"
+            )
         return _classic()
     if text == "default":
         if not DEFAULT_MODEL_PATH.is_file():
@@ -272,7 +326,7 @@ def load_segmenter(spec: str | os.PathLike, backend: str = "onnx", threads: int 
             raise SegmentationInputError(
                 f"{path}: an ONNX model runs only with the onnx backend, not {backend!r}", field="backend"
             )
-        return OnnxSegmenter(path, threads=threads, name=str(spec))
+        return OnnxSegmenter(path, threads=threads, name=str(spec), mirror=mirror)
     else:
         path = Path(text)
         if not path.exists():
@@ -282,5 +336,5 @@ def load_segmenter(spec: str | os.PathLike, backend: str = "onnx", threads: int 
         model = load_model(path)
         name = str(spec)
     if backend == "torch":
-        return TorchSegmenter(model, threads=threads, name=name)
-    return _torch_to_onnx(model, threads, name)
+        return TorchSegmenter(model, threads=threads, name=name, mirror=mirror)
+    return _torch_to_onnx(model, threads, name, mirror=mirror)
