@@ -113,3 +113,41 @@ def test_bench_navigation_one_episode(tmp_path: Path) -> None:
     assert set(data["per_mode"]) == {"lidar", "blind"}
     rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(rows) == 2 and {r["world"] for r in rows} == {rows[0]["world"]}  # same world for both modes
+
+
+def test_mirror_flags_reach_the_run(tmp_path: Path, monkeypatch) -> None:
+    """``--mirror/--no-mirror`` on ``navigate`` and ``bench navigation``: absent, the model mode's own
+    default; given, the caller's choice, recorded in the benchmark's summary."""
+    from floorline.navigation import episode
+    from floorline.perception.modes import MODEL_MIRROR
+
+    seen = []
+
+    def fake_run_episode(*args, **kw):
+        seen.append(kw["mirror"])
+        raise SystemExit(0)
+
+    monkeypatch.setattr(episode, "run_episode", fake_run_episode)
+    world = str(_world(tmp_path))
+    for flags, expected in (([], None), (["--mirror"], True), (["--no-mirror"], False)):
+        res = CliRunner().invoke(cli, ["navigate", world, "--mode", "model", *flags])
+        assert res.exit_code == 0, res.output
+        assert seen[-1] is expected
+    for flags, expected in (([], MODEL_MIRROR), (["--mirror"], True)):
+        res = CliRunner().invoke(
+            cli,
+            [
+                "bench",
+                "navigation",
+                "--episodes",
+                "1",
+                "--modes",
+                "blind",
+                "--max-time",
+                "1",
+                "--json",
+                *flags,
+            ],
+        )
+        assert res.exit_code == 0, res.output
+        assert json.loads(res.stdout.strip().splitlines()[-1])["mirror"] is expected
