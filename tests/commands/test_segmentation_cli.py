@@ -59,6 +59,12 @@ def test_evaluate_json_fields(trained):
     assert res.exit_code == 0 and "mIoU" in res.stdout and "9 frames" in res.stdout
     assert "near obstacles missed" in res.stdout
     assert {"miss_rate", "false_near_rate", "near_obstacles"} <= set(out["columns_m"])
+    assert out["mirror"] is False
+    res = _run("evaluate", run, ds, "--mirror", "--json")
+    assert res.exit_code == 0, res.stderr
+    assert json.loads(res.stdout)["mirror"] is True
+    res = _run("evaluate", "classic", ds, "--mirror")
+    assert res.exit_code == 2 and "mirror" in res.stderr
 
 
 def test_export_then_segment_with_onnx_and_torch(trained, tmp_path):

@@ -34,12 +34,12 @@ def _backend_for(spec: str, backend: str) -> str:
     return "onnx" if spec == "default" or spec.lower().endswith(".onnx") else "torch"
 
 
-def _load(spec: str, backend: str, threads: int):  # -> runtime.Segmenter
+def _load(spec: str, backend: str, threads: int, mirror: bool = False):  # -> runtime.Segmenter
     from floorline.segmentation.runtime import load_segmenter
 
     if threads < 1:
         raise InputError(f"must be ≥ 1, got {threads}", field="--threads")
-    return load_segmenter(spec, backend=_backend_for(spec, backend), threads=threads)
+    return load_segmenter(spec, backend=_backend_for(spec, backend), threads=threads, mirror=mirror)
 
 
 def _echo_json(obj: dict) -> None:
@@ -203,6 +203,9 @@ def train(
 @click.option("--backend", type=click.Choice(["auto", "torch", "onnx"]), default="auto", show_default=True)
 @click.option("--threads", type=int, default=2, show_default=True)
 @click.option("--limit", type=int, default=None, help="Score only the first N frames of the split.")
+@click.option(
+    "--mirror", is_flag=True, help="Average each frame's logits with its mirror image's (two passes)."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def evaluate(
     model: str,
@@ -212,6 +215,7 @@ def evaluate(
     backend: str,
     threads: int,
     limit: int | None,
+    mirror: bool,
     as_json: bool,
 ) -> None:
     """Score MODEL on DATASET's split: meanIoU, per-class IoU, per-column boundary error, and the
@@ -222,8 +226,9 @@ def evaluate(
     if split not in ("train", "val", "test", "all"):
         raise InputError(f"must be train, val, test or all, got {split!r}", field="--split")
     ds = Dataset.open(dataset)  # a missing dataset fails before a model is loaded or exported
-    segmenter = _load(model, backend, threads)
+    segmenter = _load(model, backend, threads, mirror=mirror)
     result = run_evaluate(segmenter, ds, split=split, against=against, progress=True, limit=limit)
+    result["mirror"] = mirror
     if as_json:
         _echo_json(result)
         return
@@ -233,7 +238,8 @@ def evaluate(
         return "n/a" if x is None else format(x, spec)
 
     click.echo(
-        f"{result['model']} on {dataset} [{split}, against {against}, {result['frames']} frames]: "
+        f"{result['model']}{' (mirror-averaged)' if mirror else ''} on {dataset} "
+        f"[{split}, against {against}, {result['frames']} frames]: "
         f"mIoU {f(result['miou'])} (drivable {f(result['iou']['drivable'])}, "
         f"non-drivable {f(result['iou']['non_drivable'])}); boundary median {f(b['median'], '.1f')} px, "
         f"p95 {f(b['p95'], '.1f')} px, within 2 px {f(b['within_2px'], '.3f')}, "
