@@ -493,7 +493,12 @@ class BlindPerception(Perception):
 
 
 #: Whether ``model`` mode averages each frame's logits with its mirror image's
-#: (``segmentation.runtime``, ``mirror``) when the caller does not say.
+#: (``segmentation.runtime``, ``mirror``) when the caller does not say. Off: on the round 28 refresh's
+#: 80 held-out train worlds it beat one pass on every column figure (meanIoU 0.9698 against 0.9685,
+#: misses 3.07 % against 3.13 %, false near 4.28 % against 4.53 %), but by a rule written first it
+#: did not pay in driving on 48 fresh train-split worlds (``benchmarks/choose_stack.py --sweep r29``,
+#: seeds 12556-12603: 25/48 against 26/48, won 6, lost 7, collisions 18 against 15), and it costs
+#: 13 ms a frame against 6 ms (BENCHMARKS.md round 29). ``--mirror`` turns it on.
 MODEL_MIRROR = False
 
 
