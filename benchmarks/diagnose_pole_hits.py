@@ -1,4 +1,4 @@
-"""Drive a train-split ``model`` episode again and read the map when the robot touched an object:
+"""Drive a ``model`` (or ``--mode``) episode again and read the map when the robot touched an object:
 how far the robot's centre was from the object's centre (a pole kind's pole), the nearest credible
 obstacle cell to it, and how many lay within 0.3 m (BENCHMARKS.md round 21's diagnosis table).
 Ground truth is read for this report only; nothing is chosen on it. The table read round 20's
@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 
-def diagnose(name: str, k_hit: float | None = None) -> dict:
+def diagnose(name: str, k_hit: float | None = None, mode: str = "model") -> dict:
     from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
     from floorline.perception.modes import make_perception
     from floorline.rig import RigConfig
@@ -26,7 +26,7 @@ def diagnose(name: str, k_hit: float | None = None) -> dict:
     style, split, seed = name.split("-")
     world = generate_world(style, int(seed), split)
     rig = RigConfig()
-    perception = make_perception("model", rig, model="default", threads=1)
+    perception = make_perception(mode, rig, model="default", threads=1)
     if k_hit is not None:
         perception.k_hit = k_hit
     runner = EpisodeRunner(world, rig, perception, EpisodeConfig(max_time_s=120.0), seed=int(seed))
@@ -37,7 +37,7 @@ def diagnose(name: str, k_hit: float | None = None) -> dict:
     finally:
         sim.close()
     hit = res.summary().get("collided_with")
-    out: dict = {"world": name, "success": res.success, "collided_with": hit, "time_s": res.time_s}
+    out: dict = {"world": name, "mode": mode, "success": res.success, "collided_with": hit, "time_s": res.time_s}
     if hit and "#" in hit:
         ob = world.obstacles[int(hit.split("#")[1])]
         centre = np.asarray(ob.pose[:2], dtype=float)
@@ -53,9 +53,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("worlds", nargs="+", help="world names as STYLE-SPLIT-SEED, e.g. field-train-11877")
     ap.add_argument("--k-hit", type=float, default=None, help="the camera's K1 (default: the sensor's own)")
+    ap.add_argument("--mode", default="model", help="perception mode (model, lidar, oracle, ...)")
     a = ap.parse_args()
     for name in a.worlds:
-        print(json.dumps(diagnose(name, a.k_hit)), flush=True)
+        print(json.dumps(diagnose(name, a.k_hit, a.mode)), flush=True)
 
 
 if __name__ == "__main__":
