@@ -47,3 +47,20 @@ def test_the_mirror_setting_reaches_the_model_modes_segmenter(monkeypatch) -> No
         assert spec.mirror is mirror
         nav.run_spec(spec)
         assert nav._PERCEPTION_CACHE[("model", "default", mirror)].segmenter.mirror is mirror
+
+
+def test_the_default_styles_are_the_benchmarks_four() -> None:
+    """Issue 10 item 8's benchmark takes office, home, corridor and field in turn; the command line's
+    default is the same list (round 28's run left field out by the old default)."""
+    from click.testing import CliRunner
+
+    from floorline.cli import cli
+
+    specs = nav.episode_specs(8, 0, ["blind"], None, 1.0, None)
+    assert [s.style for s in specs] == ["office", "home", "corridor", "field"] * 2
+    res = CliRunner().invoke(cli, ["bench", "navigation", "--episodes", "1", "--modes", "blind", "--max-time",
+                                   "1", "--json"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    import json
+
+    assert json.loads(res.stdout.strip().splitlines()[-1])["styles"] == list(nav.STYLES)

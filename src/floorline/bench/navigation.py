@@ -26,9 +26,11 @@ import numpy as np
 
 from floorline.navigation.episode import FAILURE_CAUSES
 
-STYLES = ("office", "home", "corridor")
+#: The benchmark's world styles, taken in turn (issue 10 item 8: office, home, corridor and field).
+#: Until round 29 the default left ``field`` out, and round 28's 60-world run missed it by that.
+STYLES = ("office", "home", "corridor", "field")
 #: Styles an episode may use (``episode_specs(styles=...)``, ``--styles``).
-ACCEPTED_STYLES = ("office", "home", "corridor", "field")
+ACCEPTED_STYLES = STYLES
 PROTOCOLS = ("zero-shot", "site")
 #: In the site protocol, ``model`` is the site-adapted model; this extra mode is the same base model
 #: without adaptation, so one run holds both rows (issue 11: one table, one run).

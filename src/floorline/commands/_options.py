@@ -1,4 +1,5 @@
-"""Click parameter types shared by the commands: finite numbers (nan and inf refused by name)."""
+"""Click parameter types and options shared by the commands: finite numbers (nan and inf refused by
+name), the mode lists, and ``--mirror/--no-mirror``."""
 
 from __future__ import annotations
 

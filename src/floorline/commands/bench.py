@@ -106,7 +106,7 @@ def planner(cycles: int, seed: int, scene: str, worlds: int, split: str, qp_solv
 )
 @click.option(
     "--styles",
-    default="office,home,corridor",
+    default="office,home,corridor,field",
     show_default=True,
     help="World styles taken in turn (office, home, corridor, field).",
 )
