@@ -37,7 +37,13 @@ def diagnose(name: str, k_hit: float | None = None, mode: str = "model") -> dict
     finally:
         sim.close()
     hit = res.summary().get("collided_with")
-    out: dict = {"world": name, "mode": mode, "success": res.success, "collided_with": hit, "time_s": res.time_s}
+    out: dict = {
+        "world": name,
+        "mode": mode,
+        "success": res.success,
+        "collided_with": hit,
+        "time_s": res.time_s,
+    }
     if hit and "#" in hit:
         ob = world.obstacles[int(hit.split("#")[1])]
         centre = np.asarray(ob.pose[:2], dtype=float)
