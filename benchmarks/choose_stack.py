@@ -152,6 +152,13 @@ SWEEPS = {
     # takes it if it wins more worlds than it loses and collides no more often than one pass
     "r29": (("one pass (round 28)", {"segmenter": {"mirror": False}}),
             ("mirror-averaged", {"segmenter": {"mirror": True}})),
+    # round 29: two of the lidar's four collisions on 48 train worlds read for it (12604-12651) were
+    # pedestal tables whose base discs (up to about 0.31 m in train worlds) reach beyond the 0.22 m
+    # pad of the pole the scan sees. Wider pads for the lidar (``--modes lidar``), on 144 fresh
+    # train worlds (12800-12943); rule written first (benchmarks/results/lidar-pad-r29-rule.md)
+    "r29b": (("pad 0.22 m (round 28)", {"perception": {"thin_pad_m": 0.22}}),
+             ("pad 0.25 m", {"perception": {"thin_pad_m": 0.25}}),
+             ("pad 0.28 m", {"perception": {"thin_pad_m": 0.28}})),
 }  # fmt: skip
 
 
