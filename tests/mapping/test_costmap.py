@@ -246,12 +246,12 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     base = CostmapConfig()
     lidar = LidarPerception(RigConfig())
     # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 1.5, and
-    # thin cells (alone in a 0.65 m square among isolated cells, not by a wall) padded to 0.22 m
-    # discs for a pole's base (round 18: isolation within 0.10 m)
+    # thin cells (alone in a 0.65 m square among isolated cells, not by a wall) padded to 0.25 m
+    # discs for a pole's base (round 18: isolation within 0.10 m; round 29: 0.25 m, not 0.22 m)
     assert lidar.costmap_config(base) == replace(
         base,
         denoise_min_group=2,
-        thin_pad_m=0.22,
+        thin_pad_m=0.25,
         denoise_keep_logodds=1.5,
         thin_wall_m=0.10,
         thin_window_m=0.65,
@@ -263,7 +263,7 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     # perfect masks: the base obstacle layer, with a lethal radius 5 cm beyond the robot's (round 14)
     assert make_perception("oracle", RigConfig()).costmap_config(base) == replace(base, lethal_margin_m=0.05)
     # the camera (chosen on train-split worlds, rounds 9 and 13): base denoise, a lone cell kept from
-    # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), the lidar's padding, and a
+    # log-odds 3.0 (a camera's speckle is more frequent than a lidar's), round 8's lidar padding, and a
     # cell thin with up to 4 credible cells in its square (a pole's jittering junctions), and twice
     # Eq. 6's K1 (round 21: a pole seen for a few frames becomes credible)
     camera = make_perception("classic", RigConfig())

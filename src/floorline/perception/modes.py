@@ -427,7 +427,14 @@ class LidarPerception(Perception):
     #: collisions), against 39/48 (4) for r8's choice, 41/48 (3) with the wall test alone and 40/48
     #: (6) with a 1.0 m square.
     denoise_min_group = 2
-    thin_pad_m = 0.22
+    #: Round 29: 0.25 m, not round 8's 0.22 m. Two of the lidar's four collisions on 48 train-split
+    #: worlds (12604-12651, read for this) were pedestal tables whose base discs (up to about 0.31 m)
+    #: reach beyond a 0.22 m pad. ``benchmarks/choose_stack.py --sweep r29b`` on 144 fresh train-split
+    #: worlds (12800-12943), rule written first (the most net wins among pads that win more than they
+    #: lose with no more collisions): 0.25 m 134/144 with 7 collisions (won 8, lost 6), 0.28 m 133/144
+    #: with 7 (won 10, lost 9; four of its losses fields, whose gaps a wider pad closes), 0.22 m
+    #: 132/144 with 11 (7 of them pedestals).
+    thin_pad_m = 0.25
     denoise_keep_logodds = 1.5
     thin_wall_m = 0.10
     thin_window_m = 0.65
