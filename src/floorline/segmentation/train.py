@@ -424,10 +424,19 @@ def train(
 
     device = resolve_device(config.device)
     ctx = _setup_distributed(device)
+    finished = False
     try:
-        return _train(dataset, out, config, state, ctx, device, progress, on_epoch)
+        result = _train(dataset, out, config, state, ctx, device, progress, on_epoch)
+        finished = True
+        return result
     finally:
         if ctx.owns_group:
+            if finished:
+                # every rank reaches this point before any tears gloo down: a rank that destroyed its
+                # group while the other still held its pairs open died in gloo's threads ("terminate
+                # called without an active exception", once in a CI run). After an error the other
+                # rank may never arrive, so there is no barrier then (it would hang).
+                dist.barrier()
             dist.destroy_process_group()
 
 
