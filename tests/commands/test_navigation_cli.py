@@ -133,6 +133,12 @@ def test_mirror_flags_reach_the_run(tmp_path: Path, monkeypatch) -> None:
         res = CliRunner().invoke(cli, ["navigate", world, "--mode", "model", *flags])
         assert res.exit_code == 0, res.output
         assert seen[-1] is expected
+    res = CliRunner().invoke(cli, ["navigate", world, "--mode", "lidar", "--mirror"])
+    assert res.exit_code == 2 and "--mirror" in res.output and "lidar" in res.output
+    res = CliRunner().invoke(
+        cli, ["bench", "navigation", "--episodes", "1", "--modes", "blind", "--no-mirror"]
+    )
+    assert res.exit_code == 2 and "--mirror" in res.output
     for flags, expected in (([], MODEL_MIRROR), (["--mirror"], True)):
         res = CliRunner().invoke(
             cli,
@@ -142,7 +148,7 @@ def test_mirror_flags_reach_the_run(tmp_path: Path, monkeypatch) -> None:
                 "--episodes",
                 "1",
                 "--modes",
-                "blind",
+                "blind,model",
                 "--max-time",
                 "1",
                 "--json",

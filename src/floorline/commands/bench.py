@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from floorline.commands._options import FiniteFloat, check_modes, mirror_option
+from floorline.errors import InputError
 from floorline.io.jsonsafe import dumps
 
 
@@ -144,6 +145,9 @@ def navigation(episodes, seed, modes, model, workers, max_time, out_dir, executo
     mode_list = check_modes(modes, (*MODES, ZERO_SHOT_MODE))  # lidar,,lidar counted lidar twice
 
     style_list = tuple(check_modes(styles, ACCEPTED_STYLES, field="--styles"))
+    if mirror is not None and not {"model", ZERO_SHOT_MODE} & set(mode_list):
+        raise InputError("mirror averaging is for the model mode's network; --modes has no model",
+                         field="--mirror")  # fmt: skip
     if faults:
         from floorline.navigation.faults import load_fault_spec
 

@@ -92,6 +92,10 @@ def navigate(
     from floorline.io.jsonsafe import dumps
     from floorline.io.outputs import check_out_file, check_out_folder
 
+    if mirror is not None and mode != "model":
+        from floorline.errors import InputError
+
+        raise InputError(f"mirror averaging is for --mode model's network, not {mode!r}", field="--mirror")
     # Checked before the episode: a run must never be lost at the end to an unwritable --out.
     if out_dir is not None:
         check_out_folder(out_dir)
