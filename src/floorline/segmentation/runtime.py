@@ -147,9 +147,7 @@ class OnnxSegmenter(Segmenter):
         else:
             frame = rgb
         if self.mirror:
-            logits = self._logits(frame)
-            # the graph's ArgMax keeps the first index on a tie, so a pixel is floor only when l1 > l0
-            mask = (logits[1] > logits[0]).astype(np.uint8)
+            mask = floor_mask(self._mirrored_logits(frame))
         else:
             mask = self.session.run(["mask"], {"image": frame[None]})[0][0]
         if (w, h) != (gw, gh):
@@ -167,8 +165,8 @@ class OnnxSegmenter(Segmenter):
 
         frame = rgb if (w, h) == (gw, gh) else cv2.resize(rgb, (gw, gh), interpolation=cv2.INTER_AREA)
         if self.mirror:
-            logits = self._logits(frame)
-            mask = (logits[1] > logits[0]).astype(np.uint8)
+            logits = self._mirrored_logits(frame)
+            mask = floor_mask(logits)
         else:
             both, masks = self.session.run(["logits", "mask"], {"image": frame[None]})
             logits, mask = both[0], masks[0]
@@ -179,11 +177,9 @@ class OnnxSegmenter(Segmenter):
             prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
         return mask, prob
 
-    def _logits(self, frame: np.ndarray) -> np.ndarray:
-        """(2, H, W) logits of a frame at the graph's size; mirror-averaged when ``mirror``."""
+    def _mirrored_logits(self, frame: np.ndarray) -> np.ndarray:
+        """(2, H, W) mirror-averaged logits of a frame at the graph's size."""
         logits = self.session.run(["logits"], {"image": frame[None]})[0][0]
-        if not self.mirror:
-            return logits
         flipped = self.session.run(["logits"], {"image": np.ascontiguousarray(frame[None, :, ::-1])})[0][0]
         return mirror_mean(logits, flipped)
 
@@ -193,6 +189,12 @@ def mirror_mean(logits: np.ndarray, mirrored: np.ndarray) -> np.ndarray:
     along the last (width) axis. The sum is taken in one order for both, so the result is exactly
     mirror-equivariant: swapping the frame for its mirror image mirrors the result bit for bit."""
     return 0.5 * (logits + mirrored[..., ::-1])
+
+
+def floor_mask(logits: np.ndarray) -> np.ndarray:
+    """uint8 mask (1 drivable) of logits (..., 2, H, W). The graph's ArgMax keeps the first index on a
+    tie, so a pixel is floor only when its drivable logit is strictly larger, as here."""
+    return (logits[..., 1, :, :] > logits[..., 0, :, :]).astype(np.uint8)
 
 
 class TorchSegmenter(Segmenter):
@@ -219,8 +221,7 @@ class TorchSegmenter(Segmenter):
                 return self.module(self._torch.from_numpy(batch))[1].numpy()
             logits = self.module(self._torch.from_numpy(batch))[0].numpy()
             flipped = self.module(self._torch.from_numpy(np.ascontiguousarray(batch[:, :, ::-1])))[0].numpy()
-        mean = mirror_mean(logits, flipped)
-        return (mean[:, 1] > mean[:, 0]).astype(np.uint8)
+        return floor_mask(mirror_mean(logits, flipped))
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
         return self._run(check_rgb(rgb)[None])[0]
