@@ -1,8 +1,9 @@
 """Time the bundled model's deployed step with and without mirror averaging (round 29).
 
 Times ``predict`` (the mask) and ``predict_with_confidence`` (mask and P(drivable), what ``model``
-mode calls each frame) on 640x480 frames with seeded noise (a network costs the same on any content), for
-onnxruntime with 1 and 2 intra-op threads. Run it with nothing else on the machine.
+mode calls each frame) with ``floorline.bench.segmentation_timing.time_segmenter`` (640x480 frames of
+seeded noise, batch 1), for onnxruntime with 1 and 2 intra-op threads. Run it with nothing else on
+the machine.
 
     PYTHONPATH=src python benchmarks/mirror_timing.py --n 200 --out benchmarks/results/mirror-timing-r29.json
 """
@@ -14,19 +15,7 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
 from _pool import write_json
-
-
-def _time(fn, frames, n: int, warmup: int = 5) -> dict[str, float]:
-    for i in range(warmup):
-        fn(frames[i % len(frames)])
-    t = np.empty(n)
-    for i in range(n):
-        t0 = time.perf_counter()
-        fn(frames[i % len(frames)])
-        t[i] = (time.perf_counter() - t0) * 1e3
-    return {"median_ms": float(np.median(t)), "p95_ms": float(np.percentile(t, 95)), "n": n}
 
 
 def main() -> None:
@@ -35,17 +24,20 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
+    from types import SimpleNamespace
+
+    from floorline.bench.segmentation_timing import time_segmenter
     from floorline.segmentation.runtime import load_segmenter
 
-    rng = np.random.default_rng(0)
-    frames = [rng.integers(0, 256, size=(480, 640, 3), dtype=np.uint8) for _ in range(4)]
     rows = []
     for threads in (1, 2):
         for mirror in (False, True):
             seg = load_segmenter(a.model, threads=threads, mirror=mirror)
             for call in ("predict", "predict_with_confidence"):
+                # time_segmenter times ``predict``; this stand-in points it at the call being timed
+                timed = SimpleNamespace(predict=getattr(seg, call))
                 row = {"threads": threads, "mirror": mirror, "call": call,
-                       **_time(getattr(seg, call), frames, a.n)}  # fmt: skip
+                       **time_segmenter(timed, n=a.n, warmup=5)}  # fmt: skip
                 rows.append(row)
                 print(row, flush=True)
     write_json(a.out, {"model": a.model, "machine": platform.processor() or platform.machine(),

@@ -505,7 +505,7 @@ class BlindPerception(Perception):
 #: misses 3.07 % against 3.13 %, false near 4.28 % against 4.53 %), but by a rule written first it
 #: did not pay in driving on 48 fresh train-split worlds (``benchmarks/choose_stack.py --sweep r29``,
 #: seeds 12556-12603: 25/48 against 26/48, won 6, lost 7, collisions 18 against 15), and it costs
-#: 13 ms a frame against 6 ms (BENCHMARKS.md round 29). ``--mirror`` turns it on.
+#: about 2.3 passes a frame (8.1 ms against 3.6 ms, idle; BENCHMARKS.md round 29). ``--mirror`` turns it on.
 MODEL_MIRROR = False
 
 
