@@ -159,12 +159,23 @@ SWEEPS = {
     "r29b": (("pad 0.22 m (round 28)", {"perception": {"thin_pad_m": 0.22}}),
              ("pad 0.25 m", {"perception": {"thin_pad_m": 0.25}}),
              ("pad 0.28 m", {"perception": {"thin_pad_m": 0.28}})),
+    # round 30: two guards read off the lidar's train-split failures of round 29 (12800-12943): a
+    # robot that drove on into a mapped wall at the speed floor and the escape creep while its
+    # tracking error took it inside the lethal radius (office-train-12940), and a lamp's base met
+    # while a no-route recovery had suspended the thin padding (round 29's reading). Rule, written
+    # before this sweep ran (benchmarks/results/guards-r30-rule.md): per mode, on fresh train worlds
+    "r30": (("round 29", {}),
+            ("guard 0.3 s", {"stack": {"approach_guard_s": 0.3}}),
+            ("guard 1.0 s", {"stack": {"approach_guard_s": 1.0}}),
+            ("suspended pad 0.10 m", {"lidar": {"suspended_pad_m": 0.10}})),
 }  # fmt: skip
 
 
 def _runs(mode: str, spec: dict) -> bool:
     """Whether a variant runs in ``mode``: ``camera`` variants in ``model`` alone, ``camera_modes``
-    variants in the camera modes (``oracle``, ``model``, ``classic``)."""
+    variants in the camera modes (``oracle``, ``model``, ``classic``), ``lidar`` variants in ``lidar``."""
+    if "lidar" in spec:
+        return mode == "lidar"
     if "camera" in spec or "segmenter" in spec:
         return mode == "model"
     if "camera_modes" in spec:
@@ -191,6 +202,8 @@ def run_one(args: tuple[str, int, str, str, dict, float]) -> dict:
     for name, value in spec.get("perception", {}).items():
         setattr(perception, name, value)
     for name, value in spec.get("camera", {}).items():
+        setattr(perception, name, value)
+    for name, value in spec.get("lidar", {}).items():
         setattr(perception, name, value)
     for name, value in spec.get("segmenter", {}).items():
         # the model mode's network runtime (``segmentation.runtime``: ``mirror``)

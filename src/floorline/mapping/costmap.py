@@ -96,6 +96,10 @@ class CostmapConfig:
         denoise_keep_logodds: ... unless a cell's log-odds is at least this (p ≈ 0.92 at 2.5; inf: off).
         thin_pad_m: a thin credible cell (see the module docstring) counts as a disc of this radius
             (m); 0: off.
+        suspended_pad_m: the pad (m) thin cells keep while a recovery has suspended the padding
+            (:meth:`LayeredCostmap.suspend_padding`); 0: none, the cells count as they are. A pole's
+            base is still there while the guess is off; a smaller disc keeps the robot's body off a
+            lamp's base without shutting the gaps between table legs that the suspension is for.
         thin_max_cells: a credible cell is thin when at most this many credible cells (itself
             included) lie in the square of side ``thin_window_m`` around it.
         thin_window_m: side of that square (m).
@@ -120,6 +124,7 @@ class CostmapConfig:
     denoise_min_group: int = 2
     denoise_keep_logodds: float = math.inf
     thin_pad_m: float = 0.0
+    suspended_pad_m: float = 0.0
     thin_max_cells: int = 2
     thin_window_m: float = 0.35
     thin_wall_m: float = 0.0
@@ -138,6 +143,11 @@ class CostmapConfig:
             (self.max_distance_m > self.lethal_radius_m, "max_distance_m", "must exceed the lethal radius"),
             (self.denoise_min_group >= 1, "denoise_min_group", "must be >= 1"),
             (0 <= self.thin_pad_m < self.max_distance_m, "thin_pad_m", "must be in [0, max_distance_m)"),
+            (
+                0 <= self.suspended_pad_m <= self.thin_pad_m,
+                "suspended_pad_m",
+                f"must be in [0, thin_pad_m = {self.thin_pad_m}]",
+            ),
             (self.thin_max_cells >= 1, "thin_max_cells", "must be >= 1"),
             (
                 self.thin_window_m > 0 and math.isfinite(self.thin_window_m),
@@ -549,10 +559,15 @@ class LayeredCostmap:
         self._pad_suspended = bool(suspended)
         self._recompute_dist(None)
 
-    def _thin_half_cells(self) -> int:
-        """Half side (cells) of the thin-cell neighbourhood; 0 when padding is off or suspended."""
+    def _pad_m(self) -> float:
+        """The pad (m) thin cells get now: ``thin_pad_m``, or ``suspended_pad_m`` while suspended."""
         cfg = self.config
-        if cfg.thin_pad_m <= 0 or self._pad_suspended:
+        return cfg.suspended_pad_m if self._pad_suspended else cfg.thin_pad_m
+
+    def _thin_half_cells(self) -> int:
+        """Half side (cells) of the thin-cell neighbourhood; 0 when no cell is padded now."""
+        cfg = self.config
+        if self._pad_m() <= 0:
             return 0
         return max(1, round(0.5 * cfg.thin_window_m / self.resolution))
 
@@ -584,7 +599,7 @@ class LayeredCostmap:
         if cfg.thin_wall_m > 0:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
-            _pad_thin(d, thin, self.resolution, cap, cfg.thin_pad_m)
+            _pad_thin(d, thin, self.resolution, cap, self._pad_m())
         return d
 
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:

@@ -77,6 +77,15 @@ class StackConfig:
         escape_speed_mps: when even that stretch is inside the stop distance but leads away (no
             point of it nearer the obstacles than the robot is now, its end farther), the robot
             creeps out at this speed (m/s) instead of standing (``_leads_away``).
+        approach_guard_s: the approach guard's horizon (s); 0: off. Before each command goes out, the
+            robot's own arc under it (its speed and yaw rate held) is checked ``approach_guard_s``
+            ahead against the costmap: it may not enter the lethal radius, and a robot already inside
+            it may not get closer. Where it would, the forward speed is cut to what covers the free
+            part of the arc in that time, and the yaw rate is kept (a disc turns where it stands).
+            Nav2's Collision Monitor "approach" model (``time_before_collision``), read on the
+            costmap. The local plan keeps the lethal radius, but the robot is off its plan by its
+            tracking error, and the speed floor and the escape creep move it on regardless
+            (``_approach_guard``).
         rotate_engage_rad, rotate_disengage_rad, rotate_sample_m: the rotation shim (Nav2's
             RotationShimController, with its defaults ``angular_dist_threshold`` π/4,
             ``angular_disengage_threshold`` π/8 and ``forward_sampling_distance`` 0.5 m). At the
@@ -108,6 +117,7 @@ class StackConfig:
     preferred_buffer_m: float | None = None
     escape_ahead_m: float = 0.3
     escape_speed_mps: float = 0.1
+    approach_guard_s: float = 0.0
     rotate_engage_rad: float = math.pi
     rotate_disengage_rad: float = math.pi / 8
     rotate_sample_m: float = 0.5
@@ -124,7 +134,7 @@ class StackConfig:
             raise NavigationInputError(
                 f"must be a finite number >= 0 or None, got {b!r}", field="stack.preferred_buffer_m"
             )
-        for name in ("escape_ahead_m", "escape_speed_mps"):
+        for name in ("escape_ahead_m", "escape_speed_mps", "approach_guard_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise NavigationInputError(f"must be a finite number >= 0, got {v!r}", field=f"stack.{name}")
@@ -492,8 +502,42 @@ class NavigationStack:
             v = min(v, self.config.escape_speed_mps)
         else:
             v, w = self.controller.command(pose, self._track, clearance_m=clear, dist_to_goal_m=dist_goal)
+        v = self._approach_guard(pose, v, w)
         self._speed = v
         return Command(float(v), float(w))
+
+    def _approach_guard(self, pose: NDArray[np.float64], v: float, w: float) -> float:
+        """The forward speed (m/s) the approach guard lets out for the command ``(v, w)`` at ``pose``.
+
+        The robot's arc under the command is sampled every 1 cm (at most) out to
+        ``v · approach_guard_s``. The first sample whose clearance is below ``min(now, r_lethal)``
+        (``now``: the robot's own clearance; a robot inside the lethal radius may not get closer) is
+        where the arc meets the obstacles. With ``d`` the distance of the last free sample before it,
+        the speed becomes ``d / approach_guard_s``, so that the meeting stays that far ahead in time (Nav2's Collision Monitor, approach model). Exact for a
+        unicycle: a point ``s`` along an arc of curvature ``κ = w / v`` from ``(x, y, ψ)`` lies at
+        ``(x + (sin(ψ + κs) − sin ψ) / κ, y − (cos(ψ + κs) − cos ψ) / κ)``."""
+        horizon = self.config.approach_guard_s
+        if horizon <= 0 or v <= 0:
+            return v
+        reach = v * horizon
+        s = np.arange(1, math.ceil(reach / 0.01) + 1) * (reach / math.ceil(reach / 0.01))
+        x, y, psi = float(pose[0]), float(pose[1]), float(pose[2])
+        kappa = w / v
+        if abs(kappa * reach) < 1e-6:
+            pts = np.column_stack([x + s * math.cos(psi), y + s * math.sin(psi)])
+        else:
+            pts = np.column_stack([
+                x + (np.sin(psi + kappa * s) - math.sin(psi)) / kappa,
+                y - (np.cos(psi + kappa * s) - math.cos(psi)) / kappa,
+            ])  # fmt: skip
+        now = float(self.costmap.clearance(np.array([[x, y]]))[0])
+        # 2 mm of slack: the bilinear clearance ripples by about that along a wall's cells
+        limit = min(now, self.costmap.config.lethal_radius_m) - 0.002
+        bad = np.flatnonzero(self.costmap.clearance(pts) < limit)
+        if len(bad) == 0:
+            return v
+        free = float(s[bad[0] - 1]) if bad[0] > 0 else 0.0  # the last free sample's distance
+        return min(v, free / horizon)
 
     def _rotation_shim(self, pose: NDArray[np.float64]) -> float | None:
         """The yaw rate (rad/s) of the rotation shim, or None when the path's own controller drives.

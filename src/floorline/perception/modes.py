@@ -100,6 +100,9 @@ class Perception(abc.ABC):
     #: layers per observation source the same way.
     denoise_min_group: int | None = None
     thin_pad_m: float | None = None
+    #: The pad thin cells keep while a no-route recovery has suspended the padding
+    #: (``CostmapConfig.suspended_pad_m``); None keeps the base costmap's (0: no pad).
+    suspended_pad_m: float | None = None
     denoise_keep_logodds: float | None = None
     thin_wall_m: float | None = None
     thin_window_m: float | None = None
@@ -156,6 +159,7 @@ class Perception(abc.ABC):
         names = (
             "denoise_min_group",
             "thin_pad_m",
+            "suspended_pad_m",
             "denoise_keep_logodds",
             "thin_wall_m",
             "thin_window_m",
