@@ -465,6 +465,31 @@ def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padd
     assert not room_costmap(denoise_min_group=1).padding_active
 
 
+def test_a_suspended_pad_keeps_a_smaller_disc_while_the_padding_is_off() -> None:
+    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.25, suspended_pad_m=0.10)
+    cam = np.array([2.0, 3.0])
+    pole = np.array([[4.0, 3.0]])
+    for _ in range(6):
+        cm.update(hits(cam, pole), cam)
+    (pr, pc) = (int(v[0]) for v in cm.obstacles.cell_of(pole))
+    q = (cm.obstacles.cell_centers(np.array([pr]), np.array([pc]))[0] + np.array([0.0, -0.5]))[None]
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.25, abs=1e-4)
+    cm.suspend_padding(True)
+    assert not cm.padding_active  # the full guess is off ...
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.10, abs=1e-4)  # ... a 0.10 m disc stays
+    for _ in range(3):  # incremental updates while suspended keep the smaller disc
+        cm.update(hits(cam, pole), cam)
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.10, abs=1e-4)
+    cm.suspend_padding(False)
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.25, abs=1e-4)
+
+
+@pytest.mark.parametrize("bad", [-0.01, 0.3, math.nan])
+def test_costmap_config_refuses_a_suspended_pad_outside_zero_to_the_pad(bad: float) -> None:
+    with pytest.raises(InputError, match="suspended_pad_m"):
+        CostmapConfig(thin_pad_m=0.25, suspended_pad_m=bad)
+
+
 @settings(max_examples=15, deadline=None)
 @given(st.integers(20, 160), st.integers(20, 160), st.integers(0, 2**31 - 1))
 def test_capped_distance_is_bit_reproducible_and_equals_scipy(ny, nx, seed) -> None:

@@ -242,6 +242,19 @@ def test_each_sensor_sets_its_speed_floor_unless_the_caller_does() -> None:
     assert floor(LidarPerception(RIG), stack=mine) == 0.05
 
 
+def test_each_sensor_sets_its_approach_guard_unless_the_caller_does() -> None:
+    w = box_world("room", 8, 4, [1, 2, 0], [7, 2])
+
+    def guard(perception, **kw) -> float:
+        return EpisodeRunner(w, RIG, perception, EpisodeConfig(**kw)).stack.config.approach_guard_s or 0.0
+
+    assert guard(PhantomPerception(RIG, 4.0, 0.1, 3.9)) == 0.0  # the base class: off
+    mine = LidarPerception(RIG)
+    mine.approach_guard_s = 0.7
+    assert guard(mine) == 0.7
+    assert guard(mine, stack=StackConfig(approach_guard_s=0.0)) == 0.0  # the caller's wins
+
+
 def test_inside_the_stop_distance_the_robot_drives_out_along_a_path_that_leads_away() -> None:
     from floorline.control.path import TrackPath
     from floorline.mapping.prior_map import PriorMap
@@ -302,6 +315,88 @@ def test_deep_inside_the_stop_distance_the_robot_creeps_out_along_a_path_that_le
     assert not stack._leads_away(np.array([pose[0], pose[1], 0.0]), track(0.0))
 
 
+def _wall_stack(guard_s: float):
+    """A stack in an 8 m x 4 m room whose south wall's cell centres lie at y = 0.025 m (5 cm static
+    cells), with the approach guard's horizon ``guard_s``."""
+    from floorline.mapping.prior_map import PriorMap
+    from floorline.navigation.stack import NavigationStack
+
+    w = box_world("room", 8, 4, [4, 2, 0], [7, 2])
+    return NavigationStack(
+        PriorMap.from_world(w), w.start, w.goal, RIG, StackConfig(approach_guard_s=guard_s)
+    )
+
+
+def _straight_track(pose, heading: float):
+    from floorline.control.path import TrackPath
+
+    s = np.linspace(0.0, 2.0, 41)
+    x, y = pose[0] + s * math.cos(heading), pose[1] + s * math.sin(heading)
+    return TrackPath(x, y, np.full_like(s, heading), np.zeros_like(s), s)
+
+
+def test_the_approach_guard_slows_a_robot_to_keep_its_meeting_with_the_lethal_radius_ahead() -> None:
+    # Heading straight at the wall from y = 0.7 m: the arc meets the lethal radius where the centre
+    # is r_lethal from the wall's cell centres, (0.7 − 0.025) − r_lethal along it; the guard's speed
+    # covers that in its horizon (to the 1 cm the arc is sampled at).
+    south = -math.pi / 2
+    pose = np.array([4.0, 0.7, south])
+    off, on = _wall_stack(0.0), _wall_stack(1.0)
+    free = (0.7 - 0.025) - on.costmap.config.lethal_radius_m
+    for stack in (off, on):
+        stack._track = _straight_track(pose, south)
+    v_off = off.control(pose, 0.0).v
+    cmd = on.control(pose, 0.0)
+    assert v_off > free / 1.0 + 0.02  # unguarded, the robot would reach the lethal radius within 1 s
+    assert free - 0.011 <= cmd.v <= free + 1e-9
+    assert cmd.w == pytest.approx(off.control(pose, 0.0).w)  # the yaw rate is kept
+    # far from everything, or heading along the wall, the guard changes nothing
+    for p, heading in (((4.0, 2.0), south), ((4.0, 0.6), 0.0)):
+        q = np.array([p[0], p[1], heading])
+        for stack in (off, on):
+            stack._track = _straight_track(q, heading)
+        v = on.control(q, 0.0).v
+        assert v > 0 and v == pytest.approx(off.control(q, 0.0).v)
+
+
+def _arc_clearance(stack, pose, v: float, w: float, horizon_s: float) -> float:
+    """Least costmap clearance (m) along the unicycle's path under ``(v, w)`` for ``horizon_s``,
+    integrated in 1 ms steps (a second computation, not the guard's closed form)."""
+    x, y, yaw = (float(c) for c in pose)
+    pts = []
+    for _ in range(round(horizon_s / 1e-3)):
+        x, y, yaw = x + v * math.cos(yaw) * 1e-3, y + v * math.sin(yaw) * 1e-3, yaw + w * 1e-3
+        pts.append((x, y))
+    return float(np.min(stack.costmap.clearance(np.asarray(pts))))
+
+
+def test_the_approach_guard_stops_an_escape_creep_whose_own_arc_gets_closer() -> None:
+    # office-train-12940 (round 30's reading): inside the stop distance the escape creep reads the
+    # tracked path, which leads away, but the robot stood off that path, heading for the wall, and
+    # crept into it. The guard reads the robot's own arc, which may get no closer (to 2 mm); the yaw
+    # rate that turns the robot towards the path stays.
+    pose = np.array([4.0, 0.21, math.radians(-15)])  # 0.185 m from the wall's cell centres
+    off, on = _wall_stack(0.0), _wall_stack(0.5)
+    now = float(on.costmap.clearance(pose[None, :2])[0])
+    assert now < on.costmap.config.lethal_radius_m
+    track = _straight_track(np.array([3.9, 0.22]), math.radians(5))  # leads away: the creep's cue
+    for stack in (off, on):
+        stack._track = track
+    crept = off.control(pose, 0.0)
+    assert crept.v == pytest.approx(off.config.escape_speed_mps)  # unguarded: the escape creep ...
+    assert _arc_clearance(off, pose, crept.v, crept.w, 0.5) < now - 0.003  # ... towards the wall
+    guarded = on.control(pose, 0.0)
+    assert guarded.v < 0.25 * crept.v
+    assert guarded.w == pytest.approx(crept.w) and guarded.w > 0  # turning away from the wall
+    assert _arc_clearance(on, pose, guarded.v, guarded.w, 0.5) >= now - 0.0025
+    # the same robot facing away from the wall creeps out unhindered
+    away = np.array([4.0, 0.21, math.radians(35)])
+    for stack in (off, on):
+        stack._track = _straight_track(away, math.radians(35))
+    v = on.control(away, 0.0).v
+    assert v > 0 and v == pytest.approx(off.control(away, 0.0).v)
+
+
 def test_when_only_the_padding_shuts_every_route_it_is_suspended_then_restored_further_on() -> None:
     # corridor-train-10510: the lidar sees four table legs as lone (thin) cells and pads each to a
     # disc, a guess of a base below the scan plane. Here one leg stands in the middle of a 1.3 m
@@ -340,7 +435,14 @@ def test_when_only_the_padding_shuts_every_route_it_is_suspended_then_restored_f
 
 
 @pytest.mark.parametrize(
-    "kw", [{"escape_speed_mps": -0.1}, {"escape_speed_mps": math.nan}, {"escape_ahead_m": math.inf}]
+    "kw",
+    [
+        {"escape_speed_mps": -0.1},
+        {"escape_speed_mps": math.nan},
+        {"escape_ahead_m": math.inf},
+        {"approach_guard_s": -0.5},
+        {"approach_guard_s": math.nan},
+    ],
 )
 def test_stack_config_refuses_a_bad_escape_setting(kw: dict) -> None:
     with pytest.raises(InputError, match=next(iter(kw))):

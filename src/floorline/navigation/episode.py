@@ -277,6 +277,8 @@ class EpisodeRunner:
             stack_cfg = replace(stack_cfg, replanner=perception.replanner_config(CostmapPlannerConfig()))
         if stack_cfg.preferred_buffer_m is None and perception.preferred_buffer_m is not None:
             stack_cfg = replace(stack_cfg, preferred_buffer_m=float(perception.preferred_buffer_m))
+        if stack_cfg.approach_guard_s is None and perception.approach_guard_s is not None:
+            stack_cfg = replace(stack_cfg, approach_guard_s=float(perception.approach_guard_s))
         if stack_cfg.planner is None:  # and the local planner's buffer and QP solver
             base_lp = default_planner_config(stack_cfg, rig.robot.radius_m, cm_cfg.lethal_margin_m)
             stack_cfg = replace(stack_cfg, planner=perception.planner_config(base_lp))

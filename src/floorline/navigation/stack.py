@@ -77,7 +77,9 @@ class StackConfig:
         escape_speed_mps: when even that stretch is inside the stop distance but leads away (no
             point of it nearer the obstacles than the robot is now, its end farther), the robot
             creeps out at this speed (m/s) instead of standing (``_leads_away``).
-        approach_guard_s: the approach guard's horizon (s); 0: off. Before each command goes out, the
+        approach_guard_s: the approach guard's horizon (s); 0: off; None: the sensor's
+            (``Perception.approach_guard_s``, set by the episode runner), else off. Before each
+            command goes out, the
             robot's own arc under it (its speed and yaw rate held) is checked ``approach_guard_s``
             ahead against the costmap: it may not enter the lethal radius, and a robot already inside
             it may not get closer. Where it would, the forward speed is cut to what covers the free
@@ -117,7 +119,7 @@ class StackConfig:
     preferred_buffer_m: float | None = None
     escape_ahead_m: float = 0.3
     escape_speed_mps: float = 0.1
-    approach_guard_s: float = 0.0
+    approach_guard_s: float | None = None
     rotate_engage_rad: float = math.pi
     rotate_disengage_rad: float = math.pi / 8
     rotate_sample_m: float = 0.5
@@ -136,6 +138,8 @@ class StackConfig:
             )
         for name in ("escape_ahead_m", "escape_speed_mps", "approach_guard_s"):
             v = getattr(self, name)
+            if v is None and name == "approach_guard_s":
+                continue
             if not (math.isfinite(v) and v >= 0):
                 raise NavigationInputError(f"must be a finite number >= 0, got {v!r}", field=f"stack.{name}")
         for name in ("rotate_engage_rad", "rotate_disengage_rad", "rotate_sample_m"):
@@ -516,7 +520,7 @@ class NavigationStack:
         the speed becomes ``d / approach_guard_s``, so that the meeting stays that far ahead in time (Nav2's Collision Monitor, approach model). Exact for a
         unicycle: a point ``s`` along an arc of curvature ``κ = w / v`` from ``(x, y, ψ)`` lies at
         ``(x + (sin(ψ + κs) − sin ψ) / κ, y − (cos(ψ + κs) − cos ψ) / κ)``."""
-        horizon = self.config.approach_guard_s
+        horizon = self.config.approach_guard_s or 0.0
         if horizon <= 0 or v <= 0:
             return v
         reach = v * horizon

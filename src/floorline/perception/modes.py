@@ -136,6 +136,9 @@ class Perception(abc.ABC):
     #: ``StackConfig.preferred_buffer_m``; the bounds still narrow to the lethal radius in gaps);
     #: None keeps the stack's (0.2 m). A caller's ``StackConfig.preferred_buffer_m`` wins.
     preferred_buffer_m: float | None = None
+    #: This sensor's approach guard horizon (s, ``StackConfig.approach_guard_s``); None keeps the
+    #: stack's (off). A caller's ``StackConfig.approach_guard_s`` wins.
+    approach_guard_s: float | None = None
     #: The first clearing recovery of a streak keeps this sensor's cells at or above this log-odds
     #: (``RecoveryConfig.clear_keep_logodds``); None: it forgets every cell beyond 1 m, as Nav2's
     #: ClearCostmapExceptRegion does.
