@@ -92,7 +92,10 @@ def _brute_padded(
     """Independent truth for the padded field: every credible cell's distance, thin ones (counted by
     brute force over the square neighbourhood, and ``static[r, c] >= thin_wall_m`` where given) less
     the pad, floored at 0, capped. With ``thin_isolation_m`` only isolated cells (few credible cells
-    in their own small square, counted by brute force too) are candidates and count."""
+    in their own small square, counted by brute force too) are candidates and count. With
+    ``compact_pad_m`` the other cells of a group (grown by a breadth-first search that links cells
+    within ``compact_link_m`` of a gap) whose bounding box has no side over ``compact_max_m`` are
+    padded by that, under the same wall test."""
     k = max(1, round(0.5 * cfg.thin_window_m / res))
     rows, cols = np.nonzero(cred)
     ny, nx = cred.shape
@@ -106,13 +109,37 @@ def _brute_padded(
         h = max(1, round(cfg.thin_isolation_m / res))
         for r, c in zip(rows, cols, strict=True):
             counted[r, c] = count(cred, r, c, h) <= cfg.thin_max_cells
+    compact = np.zeros_like(cred)
+    if cfg.compact_pad_m > 0:
+        reach = 2 * int(0.5 * cfg.compact_link_m / res + 1e-9) + 1  # cells this far apart are linked
+        seen = np.zeros_like(cred)
+        for r, c in zip(rows, cols, strict=True):
+            if seen[r, c]:
+                continue
+            group, todo = [], [(r, c)]
+            seen[r, c] = True
+            while todo:
+                a, b = todo.pop()
+                group.append((a, b))
+                for da in range(-reach, reach + 1):
+                    for db in range(-reach, reach + 1):
+                        u, v = a + da, b + db
+                        if 0 <= u < ny and 0 <= v < nx and cred[u, v] and not seen[u, v]:
+                            seen[u, v] = True
+                            todo.append((u, v))
+            g = np.array(group)
+            if (np.ptp(g, axis=0) + 1).max() * res <= cfg.compact_max_m + 1e-9:
+                compact[g[:, 0], g[:, 1]] = True
     out = np.full(cred.shape, cfg.max_distance_m)
     for r, c in zip(rows, cols, strict=True):
         n = count(counted, r, c, k)
         d = np.hypot(rr - r, cc - c) * res
         thin = counted[r, c] and n <= cfg.thin_max_cells
-        if thin and (static is None or static[r, c] >= cfg.thin_wall_m):
+        off_wall = static is None or static[r, c] >= cfg.thin_wall_m
+        if thin and off_wall:
             d = np.maximum(d - cfg.thin_pad_m, 0.0)
+        elif compact[r, c] and off_wall and not thin:
+            d = np.maximum(d - cfg.compact_pad_m, 0.0)
         out = np.minimum(out, d)
     return out
 
@@ -203,12 +230,16 @@ def test_isolation_lets_a_pole_beside_a_larger_object_be_padded_and_keeps_chair_
     assert iso.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
 
 
-@pytest.mark.parametrize(("thin_wall_m", "thin_isolation_m"), [(0.0, 0.0), (0.4, 0.0), (0.0, 0.1)])
+@pytest.mark.parametrize(
+    ("thin_wall_m", "thin_isolation_m", "compact_pad_m"),
+    [(0.0, 0.0, 0.0), (0.4, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 0.08), (0.4, 0.1, 0.08)],
+)
 def test_incremental_padded_field_equals_a_brute_force_recompute(
-    thin_wall_m: float, thin_isolation_m: float
+    thin_wall_m: float, thin_isolation_m: float, compact_pad_m: float
 ) -> None:
     cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12, max_distance_m=0.6, thin_wall_m=thin_wall_m,
-                      thin_isolation_m=thin_isolation_m)  # fmt: skip
+                      thin_isolation_m=thin_isolation_m, compact_pad_m=compact_pad_m,
+                      compact_max_m=0.3)  # fmt: skip
     rng = np.random.default_rng(5)
     cam = np.array([4.0, 3.0])
     # with the wall test on, points come near the room's walls too (within 0.4 m of them: never thin)
@@ -218,6 +249,9 @@ def test_incremental_padded_field_equals_a_brute_force_recompute(
         if k % 2:  # a short wall now and then, so that cells change between thin and not thin
             x0 = rng.uniform(2, 5)
             pts = np.vstack([pts, np.column_stack([np.linspace(x0, x0 + 0.4, 9), np.full(9, pts[0, 1])])])
+        if compact_pad_m and k % 3 == 0:  # a 0.2 m object now and then: compact, and not thin
+            x0, y0 = rng.uniform([2, 1.5], [5.5, 4.5])
+            pts = np.vstack([pts, np.column_stack([np.full(5, x0), np.linspace(y0, y0 + 0.2, 5)])])
         frame = hits(cam, pts) if k % 4 != 3 else free_rays(cam, rng.uniform([2, 1.5], [6, 4.5], (60, 2)))
         for _ in range(3 if thin_wall_m == 0 else 10):  # a cell needs a few hits to become credible
             cm.update(frame, cam)
@@ -234,6 +268,8 @@ def test_incremental_padded_field_equals_a_brute_force_recompute(
     if thin_wall_m > 0:
         near_wall = sub & (static < thin_wall_m)
         assert near_wall.any()  # the case is exercised
+    if compact_pad_m > 0:  # so is a compact group that is not thin
+        assert (cm._compact_cells(sub) & ~cm._thin_cells(sub)).any()
     np.testing.assert_allclose(
         cm._dyn_dist[r0:r1, c0:c1], _brute_padded(sub, cm.resolution, cm.config, static), atol=1e-5
     )
@@ -482,6 +518,40 @@ def test_a_suspended_pad_keeps_a_smaller_disc_while_the_padding_is_off() -> None
     assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.10, abs=1e-4)
     cm.suspend_padding(False)
     assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.25, abs=1e-4)
+
+
+def test_a_compact_group_is_padded_and_a_long_one_is_not() -> None:
+    # a pot's ring as the scan cuts it (radius 0.15 m: compact) and 1 m of a partition (not compact)
+    cm = room_costmap(denoise_min_group=1, compact_pad_m=0.12, compact_max_m=0.45)
+    cam = np.array([2.0, 3.0])
+    a = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 25) + math.pi  # the half the camera sees
+    ring = np.column_stack([4.0 + 0.15 * np.cos(a), 3.0 + 0.15 * np.sin(a)])
+    wall = np.column_stack([np.full(21, 3.5), np.linspace(4.2, 5.2, 21)])
+    for _ in range(6):
+        cm.update(hits(cam, np.vstack([ring, wall])), cam)
+    cred = cm.credible_points()
+    ring_cells = cred[np.hypot(*(cred - [4.0, 3.0]).T) < 0.3]
+    wall_cells = cred[cred[:, 1] > 4.0]
+    assert len(ring_cells) > 2 and len(wall_cells) > 10
+
+    def centre(x: float, y: float) -> np.ndarray:  # the cell centre there (no interpolation)
+        r, c = cm.obstacles.cell_of(np.array([[x, y]]))
+        return cm.obstacles.cell_centers(r, c)
+
+    # a point 0.6 m left of the pot: the nearest ring cell's distance less the pad
+    q = centre(3.25, 3.0)
+    truth = float(np.min(np.hypot(*(ring_cells - q[0]).T)))
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(truth - 0.12, abs=1e-4)
+    # beside the partition: the plain distance
+    q = centre(3.0, 4.7)
+    truth = float(np.min(np.hypot(*(wall_cells - q[0]).T)))
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
+    # a recovery's suspension takes the compact pad off too
+    cm.suspend_padding(True)
+    q = centre(3.25, 3.0)
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(
+        float(np.min(np.hypot(*(ring_cells - q[0]).T))), abs=1e-4
+    )
 
 
 @pytest.mark.parametrize("bad", [-0.01, 0.3, math.nan])

@@ -100,6 +100,16 @@ class CostmapConfig:
             (:meth:`LayeredCostmap.suspend_padding`); 0: none, the cells count as they are. A pole's
             base is still there while the guess is off; a smaller disc keeps the robot's body off a
             lamp's base without shutting the gaps between table legs that the suspension is for.
+        compact_pad_m: the credible cells of a *compact* 8-connected group, one whose bounding box
+            has no side longer than ``compact_max_m``, count as discs of this radius (m); 0: off.
+            A planar scan cuts an object at one height: a potted plant's foliage or a small table's
+            top reaches beyond the ring the scan sees, and only a small object's cut is likely to
+            be so much smaller than the object. Cells nearer a static wall than ``thin_wall_m``
+            are left alone (a wall's own hits), and the padding is off while it is suspended.
+        compact_max_m: the longest bounding-box side (m) of a group that counts as compact.
+        compact_link_m: for the compact test, credible cells with no more than this gap (m) between
+            them belong to one group: a wall seen from afar returns hits a beam spacing apart, and
+            its fragments must not each count as a small object.
         thin_max_cells: a credible cell is thin when at most this many credible cells (itself
             included) lie in the square of side ``thin_window_m`` around it.
         thin_window_m: side of that square (m).
@@ -125,6 +135,9 @@ class CostmapConfig:
     denoise_keep_logodds: float = math.inf
     thin_pad_m: float = 0.0
     suspended_pad_m: float = 0.0
+    compact_pad_m: float = 0.0
+    compact_max_m: float = 0.45
+    compact_link_m: float = 0.10
     thin_max_cells: int = 2
     thin_window_m: float = 0.35
     thin_wall_m: float = 0.0
@@ -147,6 +160,21 @@ class CostmapConfig:
                 0 <= self.suspended_pad_m <= self.thin_pad_m,
                 "suspended_pad_m",
                 f"must be in [0, thin_pad_m = {self.thin_pad_m}]",
+            ),
+            (
+                0 <= self.compact_pad_m < self.max_distance_m,
+                "compact_pad_m",
+                "must be in [0, max_distance_m)",
+            ),
+            (
+                0 < self.compact_max_m < self.window_m and math.isfinite(self.compact_max_m),
+                "compact_max_m",
+                "must be in (0, window_m)",
+            ),
+            (
+                0 <= self.compact_link_m < self.compact_max_m,
+                "compact_link_m",
+                "must be in [0, compact_max_m)",
             ),
             (self.thin_max_cells >= 1, "thin_max_cells", "must be >= 1"),
             (
@@ -577,14 +605,33 @@ class LayeredCostmap:
         return max(1, round(iso / self.resolution)) if iso > 0 else 0
 
     def _distance(self, cred: NDArray[np.bool_], static: NDArray[np.float32]) -> NDArray[np.float32]:
-        """Capped distance field of a block of credible cells, thin cells padded (module docstring);
-        ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
+        """Capped distance field of a block of credible cells, thin and compact cells padded (module
+        docstring); ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
         cfg = self.config
         cap = cfg.max_distance_m
         d = _capped_edt(cred, self.resolution, cap)
-        k = self._thin_half_cells()
-        if k == 0 or not cred.any():
+        if not cred.any():
             return d
+        thin = self._thin_cells(cred)
+        if cfg.thin_wall_m > 0:
+            thin &= static >= np.float32(cfg.thin_wall_m)
+        if thin.any():
+            _pad_thin(d, thin, self.resolution, cap, self._pad_m())
+        if cfg.compact_pad_m > 0 and not self._pad_suspended:
+            compact = self._compact_cells(cred) & ~thin
+            if cfg.thin_wall_m > 0:
+                compact &= static >= np.float32(cfg.thin_wall_m)
+            if compact.any():
+                _pad_thin(d, compact, self.resolution, cap, cfg.compact_pad_m)
+        return d
+
+    def _thin_cells(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """The thin credible cells of a block (module docstring), before the wall test; none when no
+        thin cell is padded now."""
+        cfg = self.config
+        k = self._thin_half_cells()
+        if k == 0:
+            return np.zeros_like(cred)
         side = 2 * k + 1
         few = np.float32(cfg.thin_max_cells + 0.5)
         counted = cred
@@ -595,12 +642,32 @@ class LayeredCostmap:
             # so that every old thin cell (no more than thin_max_cells in the window) stays thin.
             counted = cred & (_box_count(cred, 2 * k_iso + 1) < few)
         count = _box_count(counted, side)
-        thin = counted & (count < few)
-        if cfg.thin_wall_m > 0:
-            thin &= static >= np.float32(cfg.thin_wall_m)
-        if thin.any():
-            _pad_thin(d, thin, self.resolution, cap, self._pad_m())
-        return d
+        return counted & (count < few)
+
+    def _link_cells(self) -> int:
+        """Half side (cells) of the square each credible cell is grown by before the compact test's
+        groups are labelled: cells up to ``2h`` empty cells apart (``compact_link_m``) then join."""
+        return math.floor(0.5 * self.config.compact_link_m / self.resolution + 1e-9)
+
+    def _compact_cells(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """The cells of a block's compact credible groups: cells ``compact_link_m`` apart or less
+        linked (each grown by a square of half side ``h`` before an 8-connected labelling), and a
+        group compact when the bounding box of its own cells has no side over ``compact_max_m``."""
+        h = self._link_cells()
+        grown = (
+            ndimage.binary_dilation(cred, structure=np.ones((2 * h + 1, 2 * h + 1), dtype=bool))
+            if h
+            else cred
+        )
+        labels, n = ndimage.label(grown, structure=np.ones((3, 3), dtype=bool))
+        labels = np.where(cred, labels, 0)  # the bounding boxes of the credible cells alone
+        longest = math.floor(self.config.compact_max_m / self.resolution + 1e-9)
+        small = np.zeros(n + 1, dtype=bool)
+        for i, box in enumerate(ndimage.find_objects(labels, max_label=n)):
+            if box is not None:
+                small[i + 1] = max(box[0].stop - box[0].start, box[1].stop - box[1].start) <= longest
+        small[0] = False
+        return small[labels]
 
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
         """Recompute the obstacle distance field in ``box`` (window rows/cols, inclusive) grown by the
@@ -616,7 +683,16 @@ class LayeredCostmap:
         k = self._thin_half_cells()
         if k:
             k += self._isolation_half_cells()
-        g = math.ceil((cfg.max_distance_m + cfg.thin_pad_m) / self.resolution) + 1 + k
+        if cfg.compact_pad_m > 0:
+            # A changed cell can make or break a compact group whose cells lie within the diagonal
+            # of its bounding box; and a group cut by the read region's border may look compact
+            # there, up to that far in, so the read region reaches that much farther as well.
+            k = max(
+                k,
+                math.ceil(math.sqrt(2.0) * cfg.compact_max_m / self.resolution) + 2 * self._link_cells() + 2,
+            )
+        pad = max(cfg.thin_pad_m, cfg.compact_pad_m)
+        g = math.ceil((cfg.max_distance_m + pad) / self.resolution) + 1 + k
         r0, r1, c0, c1 = box
         inner = (slice(max(r0 - g, 0), min(r1 + g, n - 1) + 1), slice(max(c0 - g, 0), min(c1 + g, n - 1) + 1))
         outer = (

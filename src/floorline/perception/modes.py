@@ -103,6 +103,10 @@ class Perception(abc.ABC):
     #: The pad thin cells keep while a no-route recovery has suspended the padding
     #: (``CostmapConfig.suspended_pad_m``); None keeps the base costmap's (0: no pad).
     suspended_pad_m: float | None = None
+    #: Compact groups' pad and size (``CostmapConfig.compact_pad_m``, ``compact_max_m``); None keeps
+    #: the base costmap's (off).
+    compact_pad_m: float | None = None
+    compact_max_m: float | None = None
     denoise_keep_logodds: float | None = None
     thin_wall_m: float | None = None
     thin_window_m: float | None = None
@@ -163,6 +167,8 @@ class Perception(abc.ABC):
             "denoise_min_group",
             "thin_pad_m",
             "suspended_pad_m",
+            "compact_pad_m",
+            "compact_max_m",
             "denoise_keep_logodds",
             "thin_wall_m",
             "thin_window_m",
