@@ -171,8 +171,9 @@ SWEEPS = {
     # round 30: potted plants the lidar's map held, touched by their foliage, which reaches beyond
     # the pot the scan plane cuts (3 of 10 failures in r30's first 99 lidar worlds). Every cell of
     # a compact group (bounding box <= 0.45 m) padded; rule written first
-    # (benchmarks/results/compact-pad-r30-rule.md), 144 fresh train worlds (13088-13231)
-    "r30b": (("round 29", {}),
+    # (benchmarks/results/compact-pad-r30-rule.md), 144 fresh train worlds (13088-13231), on top of
+    # r30's adopted suspended pad
+    "r30b": (("round 30 (no compact pad)", {}),
              ("compact pad 0.06 m", {"lidar": {"compact_pad_m": 0.06, "compact_max_m": 0.45}}),
              ("compact pad 0.12 m", {"lidar": {"compact_pad_m": 0.12, "compact_max_m": 0.45}})),
 }  # fmt: skip

@@ -448,6 +448,13 @@ class LidarPerception(Perception):
     #: with 7 (won 10, lost 9; four of its losses fields, whose gaps a wider pad closes), 0.22 m
     #: 132/144 with 11 (7 of them pedestals).
     thin_pad_m = 0.25
+    #: Round 30: while a no-route recovery has suspended the padding, thin cells keep a 0.10 m disc
+    #: (round 29's test-split reading: a lamp's base touched inside such a suspension). Chosen by a
+    #: rule written first (benchmarks/results/guards-r30-rule.md) on 144 fresh train-split worlds
+    #: (12944-13087, ``choose_stack.py --sweep r30``): 128/144 with 10 collisions against 127/144
+    #: with 13 (won 2, lost 1). The approach guard measured beside it did not qualify (0.3 s: won 2,
+    #: lost 2; 1.0 s: won 2, lost 4) and stays off.
+    suspended_pad_m = 0.10
     denoise_keep_logodds = 1.5
     thin_wall_m = 0.10
     thin_window_m = 0.65
