@@ -284,12 +284,14 @@ def test_each_sensor_configures_its_obstacle_layer() -> None:
     # the chosen defaults (train split): Nav2's denoise keeping a lone cell from log-odds 1.5, and
     # thin cells (alone in a 0.65 m square among isolated cells, not by a wall) padded to 0.25 m
     # discs for a pole's base (round 18: isolation within 0.10 m; round 29: 0.25 m, not 0.22 m;
-    # round 30: 0.10 m while a recovery has suspended the padding)
+    # round 30: 0.10 m while a recovery has suspended the padding, and compact groups padded 0.12 m)
     assert lidar.costmap_config(base) == replace(
         base,
         denoise_min_group=2,
         thin_pad_m=0.25,
         suspended_pad_m=0.10,
+        compact_pad_m=0.12,
+        compact_max_m=0.45,
         denoise_keep_logodds=1.5,
         thin_wall_m=0.10,
         thin_window_m=0.65,

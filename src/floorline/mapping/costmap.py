@@ -32,7 +32,14 @@ extent of the prior map):
    another leg of the same furniture, and no longer hides the pole, while a chair's legs, each
    isolated, still count against each other.
    The padding is a guess, and four table legs are lone cells too: when it alone leaves no route, the
-   navigator's recovery suspends it (:meth:`LayeredCostmap.suspend_padding`) for a stretch.
+   navigator's recovery suspends it (:meth:`LayeredCostmap.suspend_padding`) for a stretch; thin
+   cells then keep ``suspended_pad_m`` (the lidar's 0.10 m since round 30), a base's margin
+   without the full guess.
+   **Compact groups** (``compact_pad_m``, off by default): every credible cell of a small group
+   (bounding box ≤ ``compact_max_m``, fragments ``compact_link_m`` apart linked) counts as a disc
+   of that radius, for objects wider above or below the scan plane than where it cuts them (a
+   potted plant's foliage over its pot). Walls' own hits (``thin_wall_m``) are left alone, and a
+   suspension takes this pad off too.
 5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.

@@ -455,6 +455,15 @@ class LidarPerception(Perception):
     #: with 13 (won 2, lost 1). The approach guard measured beside it did not qualify (0.3 s: won 2,
     #: lost 2; 1.0 s: won 2, lost 4) and stays off.
     suspended_pad_m = 0.10
+    #: Round 30: every cell of a compact group (bounding box <= 0.45 m, fragments within 0.10 m
+    #: linked) counts as a 0.12 m disc: a potted plant's foliage reaches beyond the pot the scan
+    #: plane cuts (4 of 13 lidar collisions on r30's first 144 train worlds were plants the map
+    #: held). Rule written first (benchmarks/results/compact-pad-r30-rule.md), 144 fresh train-split
+    #: worlds (13088-13231, ``choose_stack.py --sweep r30b``): 0.12 m 137/144 with 1 collision (won
+    #: 8, lost 5; its losses 4 time-outs and a wall contact), 0.06 m 135/144 with 7 (won 6, lost 5:
+    #: more collisions, so it does not qualify), none 134/144 with 6.
+    compact_pad_m = 0.12
+    compact_max_m = 0.45
     denoise_keep_logodds = 1.5
     thin_wall_m = 0.10
     thin_window_m = 0.65
