@@ -617,6 +617,12 @@ def test_compiled_thin_padding_equals_the_distance_transform_bit_for_bit(ny, nx,
     _pad_thin_numpy(ref, thin, res, cap, pad)
     _pad_thin(got, thin, res, cap, pad)
     np.testing.assert_array_equal(got, ref)
+    # stamped only where the caller keeps the block (a recompute keeps its inner region): same bits there
+    r0, c0 = int(rng.integers(ny)), int(rng.integers(nx))
+    keep = (slice(r0, int(rng.integers(r0, ny)) + 1), slice(c0, int(rng.integers(c0, nx)) + 1))
+    part = base.copy()
+    _pad_thin(part, thin, res, cap, pad, keep)
+    np.testing.assert_array_equal(part[keep], ref[keep])
     # independent truth: the distance to the nearest thin cell centre less pad, floored at 0
     r, c = np.nonzero(thin)
     yy, xx = np.mgrid[0:ny, 0:nx]

@@ -314,9 +314,18 @@ def _capped_edt(sources: NDArray[np.bool_], res: float, cap: float) -> NDArray[n
     return np.minimum(d, np.float32(cap), out=d)
 
 
-def _pad_thin(d: NDArray[np.float32], thin: NDArray[np.bool_], res: float, cap: float, pad: float) -> None:
+def _pad_thin(
+    d: NDArray[np.float32],
+    thin: NDArray[np.bool_],
+    res: float,
+    cap: float,
+    pad: float,
+    keep: tuple[slice, slice] | None = None,
+) -> None:
     """In place: ``d = min(d, max(d_thin − pad, 0))``, ``d_thin`` the distance (m) to the nearest
     ``thin`` cell centre capped at ``cap + pad``, so that each thin cell acts as a disc of ``pad``.
+    ``keep``: only this part of ``d`` is wanted (the caller discards the rest, which is then left
+    as it may be); None: all of it.
 
     A frame holds some ten thin cells in a 200² block, so the compiled kernel stamps each one's disc
     (radius ``cap + pad``) instead of a second distance transform over the block: 0.14 ms a call
@@ -327,9 +336,13 @@ def _pad_thin(d: NDArray[np.float32], thin: NDArray[np.bool_], res: float, cap: 
     if kernel is None:  # pragma: no cover - numba is a dependency
         _pad_thin_numpy(d, thin, res, cap, pad)
         return
+    ny, nx = d.shape
+    (r_lo, r_hi), (c_lo, c_hi) = (0, ny), (0, nx)
+    if keep is not None:
+        (r_lo, r_hi), (c_lo, c_hi) = keep[0].indices(ny)[:2], keep[1].indices(nx)[:2]
     rows, cols = np.nonzero(thin)
     kernel(d, rows.astype(np.int64), cols.astype(np.int64), np.float32(res), np.float32(cap + pad),
-           np.float32(pad), math.ceil((cap + pad) / res) + 1)  # fmt: skip
+           np.float32(pad), math.ceil((cap + pad) / res) + 1, r_lo, r_hi, c_lo, c_hi)  # fmt: skip
 
 
 def _pad_thin_numpy(
@@ -344,28 +357,37 @@ def _pad_thin_numpy(
 
 def _build_thin(numba):  # type: ignore[no-untyped-def]
     @numba.njit(cache=True, nogil=True)
-    def pad_thin(d, rows, cols, res32, capp32, pad32, radius):  # type: ignore[no-untyped-def]
-        ny, nx = d.shape
+    def pad_thin(d, rows, cols, res32, capp32, pad32, radius, r_lo, r_hi, c_lo, c_hi):  # type: ignore[no-untyped-def]
+        # rows r_lo..r_hi-1 and columns c_lo..c_hi-1 are the part of d the caller keeps
         zero = np.float32(0.0)
         # Beyond every disc the reference's d_thin is cap + pad: d meets at most cap + pad − pad.
         far = max(capp32 - pad32, zero)
-        for r in range(ny):
-            for c in range(nx):
+        for r in range(r_lo, r_hi):
+            for c in range(c_lo, c_hi):
                 if far < d[r, c]:
                     d[r, c] = far
+        # One disc's values, once per call (the same for every source): a source then costs a
+        # comparison per cell, not a square root.
+        side = 2 * radius + 1
+        disc = np.empty((side, side), dtype=np.float32)
+        for i in range(side):
+            dr = i - radius
+            for j in range(side):
+                dc = j - radius
+                # float32 throughout, each operation rounded once, as numpy's on the reference
+                v = np.float32(np.sqrt(np.float32(dr * dr + dc * dc))) * res32
+                if capp32 < v:
+                    v = capp32
+                v = v - pad32
+                if v < zero:
+                    v = zero
+                disc[i, j] = v
         for k in range(rows.shape[0]):
             r0, c0 = rows[k], cols[k]
-            for r in range(max(r0 - radius, 0), min(r0 + radius, ny - 1) + 1):
-                dr = r - r0
-                for c in range(max(c0 - radius, 0), min(c0 + radius, nx - 1) + 1):
-                    dc = c - c0
-                    # float32 throughout, each operation rounded once, as numpy's on the reference
-                    v = np.float32(np.sqrt(np.float32(dr * dr + dc * dc))) * res32
-                    if capp32 < v:
-                        v = capp32
-                    v = v - pad32
-                    if v < zero:
-                        v = zero
+            for r in range(max(r0 - radius, r_lo), min(r0 + radius + 1, r_hi)):
+                i = r - r0 + radius
+                for c in range(max(c0 - radius, c_lo), min(c0 + radius + 1, c_hi)):
+                    v = disc[i, c - c0 + radius]
                     if v < d[r, c]:
                         d[r, c] = v
 
@@ -611,9 +633,12 @@ class LayeredCostmap:
         iso = self.config.thin_isolation_m
         return max(1, round(iso / self.resolution)) if iso > 0 else 0
 
-    def _distance(self, cred: NDArray[np.bool_], static: NDArray[np.float32]) -> NDArray[np.float32]:
+    def _distance(
+        self, cred: NDArray[np.bool_], static: NDArray[np.float32], keep: tuple[slice, slice] | None = None
+    ) -> NDArray[np.float32]:
         """Capped distance field of a block of credible cells, thin and compact cells padded (module
-        docstring); ``static``: the static distance field over the same block (for ``thin_wall_m``)."""
+        docstring); ``static``: the static distance field over the same block (for ``thin_wall_m``).
+        ``keep``: the part of the block the caller uses (the padding is stamped there alone)."""
         cfg = self.config
         cap = cfg.max_distance_m
         d = _capped_edt(cred, self.resolution, cap)
@@ -623,13 +648,13 @@ class LayeredCostmap:
         if cfg.thin_wall_m > 0:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
-            _pad_thin(d, thin, self.resolution, cap, self._pad_m())
+            _pad_thin(d, thin, self.resolution, cap, self._pad_m(), keep)
         if cfg.compact_pad_m > 0 and not self._pad_suspended:
             compact = self._compact_cells(cred) & ~thin
             if cfg.thin_wall_m > 0:
                 compact &= static >= np.float32(cfg.thin_wall_m)
             if compact.any():
-                _pad_thin(d, compact, self.resolution, cap, cfg.compact_pad_m)
+                _pad_thin(d, compact, self.resolution, cap, cfg.compact_pad_m, keep)
         return d
 
     def _thin_cells(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -659,22 +684,28 @@ class LayeredCostmap:
     def _compact_cells(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """The cells of a block's compact credible groups: cells ``compact_link_m`` apart or less
         linked (each grown by a square of half side ``h`` before an 8-connected labelling), and a
-        group compact when the bounding box of its own cells has no side over ``compact_max_m``."""
+        group compact when the bounding box of its own cells has no side over ``compact_max_m``.
+
+        Per cycle this runs on the recomputed block; the boxes come from the credible cells alone
+        (a few hundred), sorted by group, not from a scan of the block per group."""
+        out = np.zeros_like(cred)
+        rows, cols = np.nonzero(cred)
+        if len(rows) == 0:
+            return out
         h = self._link_cells()
-        grown = (
-            ndimage.binary_dilation(cred, structure=np.ones((2 * h + 1, 2 * h + 1), dtype=bool))
-            if h
-            else cred
-        )
-        labels, n = ndimage.label(grown, structure=np.ones((3, 3), dtype=bool))
-        labels = np.where(cred, labels, 0)  # the bounding boxes of the credible cells alone
+        grown = _box_count(cred, 2 * h + 1) > np.float32(0.5) if h else cred
+        labels, _ = ndimage.label(grown, structure=np.ones((3, 3), dtype=bool))
+        lab = labels[rows, cols]
+        order = np.argsort(lab, kind="stable")
+        lab_s, r_s, c_s = lab[order], rows[order], cols[order]
+        starts = np.flatnonzero(np.concatenate([[True], lab_s[1:] != lab_s[:-1]]))
+        height = np.maximum.reduceat(r_s, starts) - np.minimum.reduceat(r_s, starts) + 1
+        width = np.maximum.reduceat(c_s, starts) - np.minimum.reduceat(c_s, starts) + 1
         longest = math.floor(self.config.compact_max_m / self.resolution + 1e-9)
-        small = np.zeros(n + 1, dtype=bool)
-        for i, box in enumerate(ndimage.find_objects(labels, max_label=n)):
-            if box is not None:
-                small[i + 1] = max(box[0].stop - box[0].start, box[1].stop - box[1].start) <= longest
-        small[0] = False
-        return small[labels]
+        small = np.zeros(int(lab_s[-1]) + 1, dtype=bool)
+        small[lab_s[starts]] = np.maximum(height, width) <= longest
+        out[rows, cols] = small[lab]
+        return out
 
     def _recompute_dist(self, box: tuple[int, int, int, int] | None) -> int:
         """Recompute the obstacle distance field in ``box`` (window rows/cols, inclusive) grown by the
@@ -706,9 +737,9 @@ class LayeredCostmap:
             slice(max(r0 - 2 * g, 0), min(r1 + 2 * g, n - 1) + 1),
             slice(max(c0 - 2 * g, 0), min(c1 + 2 * g, n - 1) + 1),
         )
-        d = self._distance(self._credible[outer], self._static_win[outer])
         ir = slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start)
         ic = slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start)
+        d = self._distance(self._credible[outer], self._static_win[outer], (ir, ic))
         self._dyn_dist[inner] = d[ir, ic]
         return int(d.size)
 
