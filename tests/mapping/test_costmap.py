@@ -481,14 +481,21 @@ def test_box_count_matches_a_brute_force_count(ny, nx, side, seed) -> None:
     np.testing.assert_array_equal(_box_count(big[:, :nx], side), truth)
 
 
-def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padded_one_back() -> None:
-    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.12)
+def _mapped_pole(**kw):
+    """A costmap (``kw``) that has seen one pole at (4, 3) from (2, 3), the camera, and a query point
+    0.5 m south of the pole's cell centre."""
+    cm = room_costmap(denoise_min_group=1, **kw)
     cam = np.array([2.0, 3.0])
     pole = np.array([[4.0, 3.0]])
     for _ in range(6):
         cm.update(hits(cam, pole), cam)
     (pr, pc) = (int(v[0]) for v in cm.obstacles.cell_of(pole))
     q = (cm.obstacles.cell_centers(np.array([pr]), np.array([pc]))[0] + np.array([0.0, -0.5]))[None]
+    return cm, cam, pole, q
+
+
+def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padded_one_back() -> None:
+    cm, cam, pole, q = _mapped_pole(thin_pad_m=0.12)
     assert cm.padding_active
     assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.12, abs=1e-4)
     cm.suspend_padding(True)
@@ -506,13 +513,7 @@ def test_suspended_padding_gives_the_plain_distance_and_restoring_gives_the_padd
 
 
 def test_a_suspended_pad_keeps_a_smaller_disc_while_the_padding_is_off() -> None:
-    cm = room_costmap(denoise_min_group=1, thin_pad_m=0.25, suspended_pad_m=0.10)
-    cam = np.array([2.0, 3.0])
-    pole = np.array([[4.0, 3.0]])
-    for _ in range(6):
-        cm.update(hits(cam, pole), cam)
-    (pr, pc) = (int(v[0]) for v in cm.obstacles.cell_of(pole))
-    q = (cm.obstacles.cell_centers(np.array([pr]), np.array([pc]))[0] + np.array([0.0, -0.5]))[None]
+    cm, cam, pole, q = _mapped_pole(thin_pad_m=0.25, suspended_pad_m=0.10)
     assert cm.obstacle_clearance(q)[0] == pytest.approx(0.5 - 0.25, abs=1e-4)
     cm.suspend_padding(True)
     assert not cm.padding_active  # the full guess is off ...
