@@ -79,10 +79,9 @@ class StackConfig:
             creeps out at this speed (m/s) instead of standing (``_leads_away``).
         approach_guard_s: the approach guard's horizon (s); 0: off; None: the sensor's
             (``Perception.approach_guard_s``, set by the episode runner), else off. Before each
-            command goes out, the
-            robot's own arc under it (its speed and yaw rate held) is checked ``approach_guard_s``
-            ahead against the costmap: it may not enter the lethal radius, and a robot already inside
-            it may not get closer. Where it would, the forward speed is cut to what covers the free
+            command goes out, the robot's own arc under it (its speed and yaw rate held) is checked
+            ``approach_guard_s`` ahead against the costmap: it may not enter the lethal radius, and a
+            robot already inside it may not get closer. Where it would, the forward speed is cut to what covers the free
             part of the arc in that time, and the yaw rate is kept (a disc turns where it stands).
             Nav2's Collision Monitor "approach" model (``time_before_collision``), read on the
             costmap. The local plan keeps the lethal radius, but the robot is off its plan by its
@@ -517,9 +516,11 @@ class NavigationStack:
         ``v · approach_guard_s``. The first sample whose clearance is below ``min(now, r_lethal)``
         (``now``: the robot's own clearance; a robot inside the lethal radius may not get closer) is
         where the arc meets the obstacles. With ``d`` the distance of the last free sample before it,
-        the speed becomes ``d / approach_guard_s``, so that the meeting stays that far ahead in time (Nav2's Collision Monitor, approach model). Exact for a
-        unicycle: a point ``s`` along an arc of curvature ``κ = w / v`` from ``(x, y, ψ)`` lies at
-        ``(x + (sin(ψ + κs) − sin ψ) / κ, y − (cos(ψ + κs) − cos ψ) / κ)``."""
+        the speed becomes ``d / approach_guard_s``, so that the meeting stays that far ahead in time
+        (Nav2's Collision Monitor, approach model). Exact for a unicycle: a point ``s`` along an arc
+        of curvature ``κ = w / v`` from ``(x, y, ψ)`` lies at
+        ``(x + (sin(ψ + κs) − sin ψ) / κ, y − (cos(ψ + κs) − cos ψ) / κ)``. Off by default: on 144
+        train-split worlds it did not pay for the lidar (BENCHMARKS.md, round 30)."""
         horizon = self.config.approach_guard_s or 0.0
         if horizon <= 0 or v <= 0:
             return v
@@ -535,7 +536,8 @@ class NavigationStack:
                 y - (np.cos(psi + kappa * s) - math.cos(psi)) / kappa,
             ])  # fmt: skip
         now = float(self.costmap.clearance(np.array([[x, y]]))[0])
-        # 2 mm of slack: the bilinear clearance ripples by about that along a wall's cells
+        # 2 mm of slack (set, not swept), so that an arc along a wall at a constant distance is not
+        # stopped by round-off in the interpolated field
         limit = min(now, self.costmap.config.lethal_radius_m) - 0.002
         bad = np.flatnonzero(self.costmap.clearance(pts) < limit)
         if len(bad) == 0:
