@@ -176,6 +176,12 @@ SWEEPS = {
     "r30b": (("round 30 (no compact pad)", {}),
              ("compact pad 0.06 m", {"lidar": {"compact_pad_m": 0.06, "compact_max_m": 0.45}}),
              ("compact pad 0.12 m", {"lidar": {"compact_pad_m": 0.12, "compact_max_m": 0.45}})),
+    # round 30: compact cells kept no pad while a recovery suspended the padding, so a pole whose
+    # scan cut spans a few cells (compact, not thin) went bare. Read on a test world, which chose
+    # nothing (office-test-32904); the candidate is judged here, on 144 fresh train worlds
+    # (13232-13375); rule written first (benchmarks/results/suspended-compact-r30-rule.md)
+    "r30c": (("round 30 (compact cells bare while suspended)", {}),
+             ("compact cells keep 0.10 m while suspended", {"lidar": {"suspended_compact_pad_m": 0.10}})),
 }  # fmt: skip
 
 

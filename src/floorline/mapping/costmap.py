@@ -39,7 +39,7 @@ extent of the prior map):
    (bounding box ≤ ``compact_max_m``, fragments ``compact_link_m`` apart linked) counts as a disc
    of that radius, for objects wider above or below the scan plane than where it cuts them (a
    potted plant's foliage over its pot). Walls' own hits (``thin_wall_m``) are left alone, and a
-   suspension takes this pad off too.
+   suspension leaves them ``suspended_compact_pad_m``.
 5. **inflation**: from the distance ``d`` to the nearest lethal cell centre (static or obstacle),
    Nav2's cost: ``LETHAL`` (254) inside the lethal radius (robot radius + ``lethal_margin_m``), then
    ``252 · exp(−k (d − r_lethal))`` out to ``inflation_radius_m``, 0 beyond.
@@ -113,6 +113,9 @@ class CostmapConfig:
             top reaches beyond the ring the scan sees, and only a small object's cut is likely to
             be so much smaller than the object. Cells nearer a static wall than ``thin_wall_m``
             are left alone (a wall's own hits), and the padding is off while it is suspended.
+        suspended_compact_pad_m: the pad (m) compact cells keep while the padding is suspended
+            (0: none, the cells count as they are), as ``suspended_pad_m`` for thin cells: a pole
+            whose scan cut spans a few cells is compact rather than thin.
         compact_max_m: the longest bounding-box side (m) of a group that counts as compact.
         compact_link_m: for the compact test, credible cells with no more than this gap (m) between
             them belong to one group: a wall seen from afar returns hits a beam spacing apart, and
@@ -143,6 +146,7 @@ class CostmapConfig:
     thin_pad_m: float = 0.0
     suspended_pad_m: float = 0.0
     compact_pad_m: float = 0.0
+    suspended_compact_pad_m: float = 0.0
     compact_max_m: float = 0.45
     compact_link_m: float = 0.10
     thin_max_cells: int = 2
@@ -172,6 +176,11 @@ class CostmapConfig:
                 0 <= self.compact_pad_m < self.max_distance_m,
                 "compact_pad_m",
                 "must be in [0, max_distance_m)",
+            ),
+            (
+                0 <= self.suspended_compact_pad_m <= self.compact_pad_m,
+                "suspended_compact_pad_m",
+                f"must be in [0, compact_pad_m = {self.compact_pad_m}]",
             ),
             (
                 0 < self.compact_max_m < self.window_m and math.isfinite(self.compact_max_m),
@@ -649,12 +658,13 @@ class LayeredCostmap:
             thin &= static >= np.float32(cfg.thin_wall_m)
         if thin.any():
             _pad_thin(d, thin, self.resolution, cap, self._pad_m(), keep)
-        if cfg.compact_pad_m > 0 and not self._pad_suspended:
+        compact_pad = cfg.suspended_compact_pad_m if self._pad_suspended else cfg.compact_pad_m
+        if compact_pad > 0:
             compact = self._compact_cells(cred) & ~thin
             if cfg.thin_wall_m > 0:
                 compact &= static >= np.float32(cfg.thin_wall_m)
             if compact.any():
-                _pad_thin(d, compact, self.resolution, cap, cfg.compact_pad_m, keep)
+                _pad_thin(d, compact, self.resolution, cap, compact_pad, keep)
         return d
 
     def _thin_cells(self, cred: NDArray[np.bool_]) -> NDArray[np.bool_]:

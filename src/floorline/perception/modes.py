@@ -106,6 +106,7 @@ class Perception(abc.ABC):
     #: Compact groups' pad and size (``CostmapConfig.compact_pad_m``, ``compact_max_m``); None keeps
     #: the base costmap's (off).
     compact_pad_m: float | None = None
+    suspended_compact_pad_m: float | None = None
     compact_max_m: float | None = None
     denoise_keep_logodds: float | None = None
     thin_wall_m: float | None = None
@@ -168,6 +169,7 @@ class Perception(abc.ABC):
             "thin_pad_m",
             "suspended_pad_m",
             "compact_pad_m",
+            "suspended_compact_pad_m",
             "compact_max_m",
             "denoise_keep_logodds",
             "thin_wall_m",
