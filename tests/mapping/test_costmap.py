@@ -551,12 +551,18 @@ def test_a_compact_group_is_padded_and_a_long_one_is_not() -> None:
     q = centre(3.0, 4.7)
     truth = float(np.min(np.hypot(*(wall_cells - q[0]).T)))
     assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
-    # a recovery's suspension takes the compact pad off too
+    # a recovery's suspension takes the compact pad off, down to ``suspended_compact_pad_m``
     cm.suspend_padding(True)
     q = centre(3.25, 3.0)
-    assert cm.obstacle_clearance(q)[0] == pytest.approx(
-        float(np.min(np.hypot(*(ring_cells - q[0]).T))), abs=1e-4
-    )
+    truth = float(np.min(np.hypot(*(ring_cells - q[0]).T)))
+    assert cm.obstacle_clearance(q)[0] == pytest.approx(truth, abs=1e-4)
+    kept = room_costmap(denoise_min_group=1, compact_pad_m=0.12, suspended_compact_pad_m=0.05)
+    for _ in range(6):
+        kept.update(hits(cam, np.vstack([ring, wall])), cam)
+    kept.suspend_padding(True)
+    assert kept.obstacle_clearance(q)[0] == pytest.approx(truth - 0.05, abs=1e-4)
+    with pytest.raises(InputError, match="suspended_compact_pad_m"):
+        CostmapConfig(compact_pad_m=0.12, suspended_compact_pad_m=0.2)
 
 
 @pytest.mark.parametrize("bad", [-0.01, 0.3, math.nan])
