@@ -16,7 +16,10 @@ import os
 import numpy as np
 
 
-def diagnose(name: str, k_hit: float | None = None, mode: str = "model") -> dict:
+def drive_again(name: str, mode: str = "model", k_hit: float | None = None):  # type: ignore[no-untyped-def]
+    """Drive the world ``name`` (STYLE-SPLIT-SEED) again in ``mode`` as the benchmark does (120 s);
+    returns the world, the runner (its stack and costmap as they ended), the result and the last
+    true pose."""
     from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
     from floorline.perception.modes import make_perception
     from floorline.rig import RigConfig
@@ -36,6 +39,11 @@ def diagnose(name: str, k_hit: float | None = None, mode: str = "model") -> dict
         pose = sim.pose()
     finally:
         sim.close()
+    return world, runner, res, pose
+
+
+def diagnose(name: str, k_hit: float | None = None, mode: str = "model") -> dict:
+    world, runner, res, pose = drive_again(name, mode, k_hit)
     hit = res.summary().get("collided_with")
     out: dict = {
         "world": name,

@@ -20,23 +20,9 @@ def main() -> None:
     ap.add_argument("mode", nargs="?", default="lidar")
     ap.add_argument("--cycles", type=int, default=25, help="how many of the last cycles to print")
     a = ap.parse_args()
-    from floorline.navigation.episode import EpisodeConfig, EpisodeRunner
-    from floorline.perception.modes import make_perception
-    from floorline.rig import RigConfig
-    from floorline.sim import Simulator
-    from floorline.worlds.generator import generate_world
+    from diagnose_pole_hits import drive_again  # this folder, beside this script
 
-    style, split, seed = a.world.split("-")
-    world = generate_world(style, int(seed), split)
-    rig = RigConfig()
-    perception = make_perception(a.mode, rig, model="default", threads=1)
-    runner = EpisodeRunner(world, rig, perception, EpisodeConfig(max_time_s=120.0), seed=int(seed))
-    sim = Simulator(world, rig, seed=int(seed))
-    try:
-        res = runner.run(sim)
-        pose = sim.pose()
-    finally:
-        sim.close()
+    world, runner, res, pose = drive_again(a.world, a.mode)
     print(
         a.world, a.mode, "success", res.success, "hit", res.collided_with, "t", res.time_s, res.failure_cause
     )
