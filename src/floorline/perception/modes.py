@@ -463,7 +463,9 @@ class LidarPerception(Perception):
     #: held). Rule written first (benchmarks/results/compact-pad-r30-rule.md), 144 fresh train-split
     #: worlds (13088-13231, ``choose_stack.py --sweep r30b``): 0.12 m 137/144 with 1 collision (won
     #: 8, lost 5; its losses 4 time-outs and a wall contact), 0.06 m 135/144 with 7 (won 6, lost 5:
-    #: more collisions, so it does not qualify), none 134/144 with 6.
+    #: more collisions, so it does not qualify), none 134/144 with 6. Compact cells stay bare while a
+    #: recovery suspends the padding: keeping 0.10 m on them lost 11 of 144 further train worlds and
+    #: won 2 (13232-13375, ``--sweep r30c``), so ``suspended_compact_pad_m`` keeps the base's 0.
     compact_pad_m = 0.12
     compact_max_m = 0.45
     denoise_keep_logodds = 1.5
